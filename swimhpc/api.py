@@ -1,0 +1,54 @@
+"""The public Python API: :func:`load_scene`, :func:`describe`, :func:`simulate`."""
+
+from __future__ import annotations
+
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Mapping
+
+from swimhpc.effects import assemble
+from swimhpc.errors import InputError, NotImplementedSolverError
+from swimhpc.results import Outcome, UnstableRun, to_dataset
+from swimhpc.scene.load import load_scene
+from swimhpc.scene.spec import Scene
+
+
+def as_scene(scene: Scene | str | Path | Mapping[str, Any]) -> Scene:
+    return scene if isinstance(scene, Scene) else load_scene(scene)
+
+
+def simulate(scene: Scene | str | Path | Mapping[str, Any]):
+    """Run one scene and return an ``xarray.Dataset``.
+
+    The dataset has the scalar ``v_n`` (and ``v_s``), the time series the scene asked for in
+    ``output.series`` (dimension ``time``), and the attributes ``status`` (``ok``,
+    ``unstable`` or ``failed``) and ``diagnostic``. An unstable or failed run has NaN
+    scalars and no series: it is reported, never written as a number. Bad input raises
+    :class:`~swimhpc.errors.InputError`.
+    """
+    from swimhpc.scene.derived import derived
+    from swimhpc.solvers.registry import runner
+
+    scene = as_scene(scene)
+    model = assemble(scene)
+    if not model.solver.implemented:
+        raise NotImplementedSolverError(
+            f"solver '{scene.solver}' is declared (its scenes validate and describe) but not "
+            "implemented yet")
+    start = time.perf_counter()
+    try:
+        outcome = runner(scene.solver)(scene, model)
+    except UnstableRun as exc:
+        outcome = Outcome(scalars={"v_n": float("nan")}, status="unstable",
+                          diagnostic=str(exc))
+    except InputError:
+        raise
+    except Exception as exc:  # a solver failure is a result, not a crash of the campaign
+        tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        outcome = Outcome(scalars={"v_n": float("nan")}, status="failed", diagnostic=tb)
+    runtime = time.perf_counter() - start
+    return to_dataset(scene, outcome, runtime, derived(scene))
+
+
+__all__ = ["load_scene", "simulate", "assemble"]

@@ -1,0 +1,176 @@
+"""Declaration of the Maxey-Riley bead-spring solver (section 2.2, appendix A).
+
+Each effect names the scene keys it needs, the buffers it asks for and its per-step cost;
+an effect that is off allocates nothing and computes nothing. The runner is
+``swimhpc.beads.run:run``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from swimhpc.effects import Buffer, Effect, SolverSpec
+from swimhpc.errors import SceneError
+from swimhpc.scene.fields import REQUIRED, Field
+from swimhpc.scene.schema import BEAD_SHAPES, TIME
+
+HISTORY_SCHEMES = ("full", "window", "exponential")
+INTEGRATORS = {"rk4": 4, "rk2": 2, "rk3": 3}
+
+
+def n_beads(scene) -> int:
+    return scene.particle["n_beads"]
+
+
+def n_steps(scene) -> int:
+    return int(math.ceil(scene.numerics["periods"] * scene.shaking["period"]
+                         / scene.numerics["dt"] - 1e-9))
+
+
+def history_length(scene) -> int:
+    """Number of past samples a history scheme keeps (full: every step of the run)."""
+    num = scene.numerics
+    if num["history"] == "full":
+        return n_steps(scene) + 1
+    if num["history"] == "window":
+        return int(math.ceil(num["history_window"] * scene.shaking["period"] / num["dt"])) + 1
+    return num["history_terms"]
+
+
+def _history_buffers(prefix: str, per_bead: int = 3):
+    def buffers(scene, value):
+        n = n_beads(scene)
+        scheme = scene.numerics["history"]
+        out = [Buffer(f"{prefix}_history", (history_length(scene), n, per_bead),
+                      doc=f"{prefix} history ({scheme})")]
+        if scheme == "window":
+            out.append(Buffer(f"{prefix}_tail", (n, per_bead), doc="tail model state"))
+        return tuple(out)
+    return buffers
+
+
+def _hydro_buffers(scene, value):
+    n = n_beads(scene)
+    out = [Buffer("hydro_matrix", (3 * n, 3 * n), doc="coupling of the implicit solve")]
+    if value == "dynamic-oseen":
+        out += list(_history_buffers("oseen")(scene, value))
+        if scene.model["oseen_separation"] != "current" and scene.numerics["history"] != \
+                "exponential":
+            out.append(Buffer("position_history", (history_length(scene), n, 3),
+                              doc="past positions for the retarded separation"))
+    return tuple(out)
+
+
+def _hydro_cost(scene, value):
+    n = n_beads(scene)
+    if value in ("oseen", "rpy"):
+        return float(n * n)
+    return float(n * n * history_length(scene))
+
+
+def _basset_cost(scene, value):
+    return float(n_beads(scene) * history_length(scene))
+
+
+def _pairs_cost(scene, value):
+    n = n_beads(scene)
+    return float(n * (n - 1) / 2)
+
+
+EFFECTS = (
+    Effect("gravity", "weight and buoyancy -(m_i - m_f) g e_y", "sec. 2.1, F_g,i",
+           "no weight", needs=("gravity.g",)),
+    Effect("fluid_acceleration", "F^(0) = m_f du_i/dt", "eq. (fd0)", "term dropped"),
+    Effect("added_mass", "-(m_f/2) d(v_i - u_i)/dt, on the left-hand side", "eq. (fd1)",
+           "term dropped"),
+    Effect("stokes_drag", "-zeta_b (v_i - u_i)", "eq. (fd1)", "term dropped"),
+    Effect("basset", "Basset history force -6 pi eta a^2 int d(v-u)/dtau / sqrt(pi nu (t-tau))",
+           "eq. (fd1)", "no history kept", buffers=_history_buffers("basset"),
+           cost=_basset_cost, parameters=("numerics.history",)),
+    Effect("hydrodynamics", "flow disturbance of the other beads, from -F_j^(1)",
+           "eq. (ui), appendix A", "u_i = u0(t)", choices=("none", "oseen", "rpy",
+                                                            "dynamic-oseen"),
+           off="none", buffers=_hydro_buffers, cost=_hydro_cost,
+           parameters=("model.oseen_separation",)),
+    Effect("springs", "Hookean springs V_spring", "eq. (m)", "beads move independently",
+           needs=("particle.spring_stiffness", "particle.bond_length"), cost=_pairs_cost,
+           parameters=("model.spring_convention",)),
+    Effect("bending", "bending potential V_bend of the ring", "eq. (fp_bend)", "no bending",
+           needs=("particle.bending_stiffness",)),
+)
+
+SECTIONS = {
+    "model": (
+        Field("spring_convention", str, "how eq. (m) counts pairs: 'as-written' (each pair "
+              "twice, force 4k(r-b)), 'pair' (k(r-b)^2 per pair, force 2k(r-b)) or 'hooke' "
+              "(k/2 (r-b)^2 per pair, force k(r-b))", "as-written",
+              choices=("as-written", "pair", "hooke")),
+        Field("oseen_separation", str, "separation in the dynamic Oseen kernel: current "
+              "r_i(t)-r_j(t), retarded r_i(t)-r_j(t') in the lab frame, or retarded in the "
+              "frame co-moving with the shaken liquid", "current",
+              choices=("current", "retarded", "retarded-comoving")),
+        Field("initial_velocity", str, "beads start at rest or co-moving with u0(0)", "rest",
+              choices=("rest", "comoving")),
+        Field("basset_initial_slip", str, "keep or drop the w0/sqrt(t) term of an initial "
+              "slip in the Basset force", "include", choices=("include", "exclude")),
+    ),
+    "numerics": (
+        Field("dt", float, "time step", REQUIRED, TIME, "s", positive=True),
+        Field("periods", int, "simulated periods", 60, positive=True),
+        Field("transient_periods", int, "periods discarded before the v_n fit", 10,
+              minimum=0),
+        Field("integrator", str, "time integrator", "rk4", choices=tuple(INTEGRATORS)),
+        Field("history", str, "history scheme of Basset and dynamic Oseen", "exponential",
+              choices=HISTORY_SCHEMES),
+        Field("history_window", float, "window length in periods (scheme 'window')", 1.0,
+              positive=True),
+        Field("history_terms", int, "number of exponentials (scheme 'exponential')", 12,
+              positive=True),
+        Field("max_stretch", float, "stability check: spring length / b above this is "
+              "reported unstable", 3.0, positive=True),
+        Field("min_gap", float, "stability check: bead distance / (2a) below this is an "
+              "overlap", 1.0, positive=True),
+    ),
+}
+
+
+def _check(scene) -> None:
+    eff, num, p = scene.effects, scene.numerics, scene.particle
+    if eff["bending"] and p["shape"] != "ring":
+        raise SceneError("effects.bending", "only the ring has a bending potential (V_bend, "
+                         f"eq. fp_bend); shape is '{p['shape']}'")
+    if eff["springs"] and p["shape"] == "bead":
+        raise SceneError("effects.springs", "a single bead has no springs")
+    if eff["basset"] and not eff["stokes_drag"]:
+        raise SceneError("effects.basset", "the Basset force is the unsteady part of the "
+                         "Stokes drag; it cannot be on with effects.stokes_drag = false")
+    if eff["hydrodynamics"] != "none" and not eff["stokes_drag"]:
+        raise SceneError("effects.hydrodynamics", "hydrodynamic interaction is built from the "
+                         "drag forces F^(1); it needs effects.stokes_drag = true")
+    if num["transient_periods"] >= num["periods"]:
+        raise SceneError("numerics.transient_periods", f"must be < numerics.periods "
+                         f"({num['periods']}) so that whole periods remain for the v_n fit")
+    if num["dt"] > 0.5 * scene.shaking["period"]:
+        raise SceneError("numerics.dt", "must resolve the shaking: dt <= T/2")
+
+
+def _base_buffers(scene):
+    n = n_beads(scene)
+    stages = INTEGRATORS[scene.numerics["integrator"]]
+    return (Buffer("positions", (n, 3)), Buffer("velocities", (n, 3)),
+            Buffer("forces", (n, 3)), Buffer("stages", (stages, n, 6)))
+
+
+BEADS = SolverSpec(
+    name="beads",
+    doc="Maxey-Riley bead-spring model with (dynamic) Oseen hydrodynamic interaction",
+    shapes=BEAD_SHAPES,
+    effects=EFFECTS,
+    sections=SECTIONS,
+    series=("y_c", "zeta_tot", "area", "positions", "kinetic_energy"),
+    runner="swimhpc.beads.run:run",
+    check=_check,
+    base_buffers=_base_buffers,
+    steps=n_steps,
+    implemented=False,
+)

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``swimhpc`` CLI, one module per group."""

@@ -1,0 +1,30 @@
+"""The shaking of the liquid, eq. (flow) of the paper.
+
+u0(t) = U [sin(wt) + eps cos(2wt)],  du0/dt = U w [cos(wt) - 2 eps sin(2wt)],
+and the displacement of the liquid, int_0^t u0 = U [(1 - cos wt)/w + eps sin(2wt)/(2w)].
+The mean of u0 over a period is zero for every eps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, inline="always")
+def velocity(t: float, amplitude: float, omega: float, eps: float) -> float:
+    return amplitude * (math.sin(omega * t) + eps * math.cos(2.0 * omega * t))
+
+
+@numba.njit(cache=True, inline="always")
+def acceleration(t: float, amplitude: float, omega: float, eps: float) -> float:
+    return amplitude * omega * (math.cos(omega * t) - 2.0 * eps * math.sin(2.0 * omega * t))
+
+
+def displacement(t, amplitude: float, omega: float, eps: float):
+    """int_0^t u0(t') dt' (numpy, vectorised)."""
+    t = np.asarray(t, dtype=float)
+    return amplitude * ((1.0 - np.cos(omega * t)) / omega + eps * np.sin(2.0 * omega * t)
+                        / (2.0 * omega))

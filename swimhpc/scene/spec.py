@@ -1,0 +1,115 @@
+"""The frozen, pure-data Scene and its canonical JSON form and hash.
+
+A :class:`Scene` holds every value in model units (SI input is converted on load by
+:mod:`swimhpc.scene.units`); its ``units`` section keeps the SI scales of the model units so
+that results can be reported in SI at the edges. The canonical JSON is sorted-key JSON of the
+fully defaulted scene; :attr:`Scene.hash` is the first 16 hex digits of its SHA-256 (after
+signac's job ids).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any, Iterator, Mapping
+
+SECTION_ORDER = ("units", "particle", "fluid", "shaking", "gravity", "effects", "model",
+                 "numerics", "output", "two_drag")
+
+
+@dataclass(frozen=True)
+class Section(Mapping[str, Any]):
+    """An immutable table of a scene: ``section["key"]`` or ``section.key``."""
+
+    items_: tuple[tuple[str, Any], ...]
+
+    @classmethod
+    def of(cls, mapping: Mapping[str, Any]) -> "Section":
+        return cls(tuple(sorted(mapping.items())))
+
+    def __getitem__(self, key: str) -> Any:
+        for k, v in self.items_:
+            if k == key:
+                return v
+        raise KeyError(key)
+
+    def __getattr__(self, key: str) -> Any:
+        if key.startswith("__") or key == "items_":
+            raise AttributeError(key)
+        try:
+            return self[key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k, _ in self.items_)
+
+    def __len__(self) -> int:
+        return len(self.items_)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.items_}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One physical set-up, validated, in model units. Build it with :func:`swimhpc.load_scene`."""
+
+    solver: str
+    name: str
+    description: str
+    sections: tuple[tuple[str, Section], ...]
+
+    def section(self, name: str) -> Section:
+        for k, v in self.sections:
+            if k == name:
+                return v
+        raise KeyError(name)
+
+    def __getattr__(self, key: str) -> Section:
+        if key.startswith("__") or key in ("solver", "name", "description", "sections"):
+            raise AttributeError(key)
+        try:
+            return self.section(key)
+        except KeyError:
+            raise AttributeError(key) from None
+
+    def has(self, name: str) -> bool:
+        return any(k == name for k, _ in self.sections)
+
+    def get(self, path: str, default: Any = None) -> Any:
+        """Value at a dotted key path such as ``"particle.density"`` (``default`` if absent)."""
+        head, _, tail = path.partition(".")
+        if not tail:
+            return getattr(self, head) if head in ("solver", "name", "description") else default
+        if not self.has(head):
+            return default
+        return self.section(head).get(tail, default)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"solver": self.solver}
+        if self.name:
+            out["name"] = self.name
+        if self.description:
+            out["description"] = self.description
+        for key, sec in self.sections:
+            out[key] = {k: v for k, v in sec.to_dict().items() if v is not None}
+        return out
+
+    def canonical_json(self) -> str:
+        """Sorted-key JSON of the physics (name and description excluded)."""
+        data = self.to_dict()
+        data.pop("name", None)
+        data.pop("description", None)
+        return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+    @property
+    def hash(self) -> str:
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    def replace(self, overrides: Mapping[str, Any]) -> "Scene":
+        """A new scene with dotted-key overrides applied (validated again)."""
+        from swimhpc.scene.load import load_scene
+
+        return load_scene(self.to_dict(), overrides)

@@ -1,0 +1,1 @@
+"""Solver declarations (effects, sections, series) and their runners."""

@@ -1,0 +1,1 @@
+"""Result files: the only package that writes results to disk."""
