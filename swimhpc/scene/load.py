@@ -191,6 +191,7 @@ def _validate(raw: dict[str, Any]) -> Scene:
     scene = Scene(solver, raw.get("name", ""), raw.get("description", ""),
                   tuple((k, Section.of(sections[k])) for k in SECTION_ORDER if k in sections))
 
+    spec.check(scene)  # effects that cannot be combined
     for eff in spec.effects:
         if not eff.is_on(scene.effects[eff.name]):
             continue
@@ -198,5 +199,4 @@ def _validate(raw: dict[str, Any]) -> Scene:
             if scene.get(need) is None:
                 raise SceneError(need, f"required by effect '{eff.name}' (effects.{eff.name} "
                                  f"= {scene.effects[eff.name]!r})")
-    spec.check(scene)
     return scene

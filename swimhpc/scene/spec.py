@@ -94,7 +94,9 @@ class Scene:
         if self.description:
             out["description"] = self.description
         for key, sec in self.sections:
-            out[key] = {k: v for k, v in sec.to_dict().items() if v is not None}
+            values = {k: v for k, v in sec.to_dict().items() if v is not None}
+            if values:  # a left-out optional section (gravity with the effect off) stays out
+                out[key] = values
         return out
 
     def canonical_json(self) -> str:
