@@ -115,7 +115,7 @@ SECTIONS = {
               "slip in the Basset force", "include", choices=("include", "exclude")),
     ),
     "numerics": (
-        Field("dt", float, "time step", REQUIRED, TIME, "s", positive=True),
+        Field("dt", float, "time step", REQUIRED, TIME, positive=True),
         Field("periods", int, "simulated periods", 60, positive=True),
         Field("transient_periods", int, "periods discarded before the v_n fit", 10,
               minimum=0),

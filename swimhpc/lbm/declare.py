@@ -65,7 +65,7 @@ EFFECTS = (
 
 SECTIONS = {
     "numerics": (
-        Field("dx", float, "lattice spacing", REQUIRED, LENGTH, "m", positive=True),
+        Field("dx", float, "lattice spacing", REQUIRED, LENGTH, positive=True),
         Field("tau", float, "BGK/MRT relaxation time; nu = c_s^2 (tau - 1/2) dx^2/dt",
               REQUIRED),
         Field("box_cells", int, "cells along each edge of the cubic box", 151, minimum=8),

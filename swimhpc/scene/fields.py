@@ -38,7 +38,6 @@ class Field:
     doc: str
     default: Any = None
     dim: tuple[int, int, int] = (0, 0, 0)
-    unit: str = "1"
     positive: bool = False
     minimum: float | None = None
     maximum: float | None = None

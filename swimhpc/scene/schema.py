@@ -32,19 +32,19 @@ UNITS = (
 )
 
 FLUID = (
-    Field("density", float, "fluid mass density rho_f", REQUIRED, DENSITY, "kg m-3", positive=True),
-    Field("viscosity", float, "dynamic viscosity eta", REQUIRED, VISCOSITY, "Pa s", positive=True),
+    Field("density", float, "fluid mass density rho_f", REQUIRED, DENSITY, positive=True),
+    Field("viscosity", float, "dynamic viscosity eta", REQUIRED, VISCOSITY, positive=True),
 )
 
 SHAKING = (
     Field("amplitude", float, "U of u0(t) = U [sin wt + eps cos 2wt] (eq. flow)", REQUIRED,
-          VELOCITY, "m s-1", minimum=0.0),
+          VELOCITY, minimum=0.0),
     Field("asymmetry", float, "epsilon of eq. (flow)", 0.0),
-    Field("period", float, "shaking period T = 2 pi / omega", REQUIRED, TIME, "s", positive=True),
+    Field("period", float, "shaking period T = 2 pi / omega", REQUIRED, TIME, positive=True),
 )
 
 GRAVITY = (
-    Field("g", float, "gravitational acceleration along -y", REQUIRED, ACCELERATION, "m s-2",
+    Field("g", float, "gravitational acceleration along -y", REQUIRED, ACCELERATION,
           minimum=0.0),
 )
 
@@ -54,17 +54,14 @@ OUTPUT = (
 )
 
 _BEADS = (
-    Field("bead_radius", float, "bead radius a", REQUIRED, LENGTH, "m", positive=True),
-    Field("density", float, "mean bead mass density rho (eq. rho_mean)", REQUIRED, DENSITY,
-          "kg m-3", positive=True),
+    Field("bead_radius", float, "bead radius a", REQUIRED, LENGTH, positive=True),
+    Field("density", float, "mean bead mass density rho (eq. rho_mean)", REQUIRED, DENSITY, positive=True),
 )
 _SPRINGS = (
-    Field("bond_length", float, "undistorted spring length b", REQUIRED, LENGTH, "m",
+    Field("bond_length", float, "undistorted spring length b", REQUIRED, LENGTH,
           positive=True),
-    Field("spring_stiffness", float, "spring stiffness k of eq. (m)", None, STIFFNESS,
-          "kg s-2", positive=True),
-    Field("bending_stiffness", float, "bending stiffness kappa of V_bend", None, ENERGY,
-          "kg m2 s-2", minimum=0.0),
+    Field("spring_stiffness", float, "spring stiffness k of eq. (m)", None, STIFFNESS, positive=True),
+    Field("bending_stiffness", float, "bending stiffness kappa of V_bend", None, ENERGY, minimum=0.0),
 )
 
 #: Particle keys by shape; ``n_beads`` must equal the value given where it is fixed.
@@ -79,17 +76,16 @@ SHAPES: dict[str, tuple[Field, ...]] = {
     "ring": (Field("n_beads", int, "number of beads on the ring", 8, minimum=3),)
     + _BEADS + _SPRINGS,
     "capsule": (
-        Field("radius", float, "capsule radius R", REQUIRED, LENGTH, "m", positive=True),
-        Field("density", float, "capsule mass density", REQUIRED, DENSITY, "kg m-3",
+        Field("radius", float, "capsule radius R", REQUIRED, LENGTH, positive=True),
+        Field("density", float, "capsule mass density", REQUIRED, DENSITY,
               positive=True),
         Field("orientation", str, "Janus capsule: soft half up or down", "up",
               choices=("up", "down")),
         Field("shear_modulus", float, "surface shear modulus G_s (neo-Hookean)", REQUIRED,
-              STIFFNESS, "kg s-2", positive=True),
+              STIFFNESS, positive=True),
         Field("bending_modulus", float, "bending stiffness kappa_c of eq. (cap_Vb)", 0.0,
-              ENERGY, "kg m2 s-2", minimum=0.0),
-        Field("volume_modulus", float, "k_v of eq. (cap_V_Vol)", 0.0, VOLUME_MODULUS,
-              "kg s-2 m-1", minimum=0.0),
+              ENERGY, minimum=0.0),
+        Field("volume_modulus", float, "k_v of eq. (cap_V_Vol)", 0.0, VOLUME_MODULUS, minimum=0.0),
         Field("elasticity_ratio", float, "alpha: G and kappa of the soft half relative to the "
               "stiff half (Janus capsule; 1 is symmetric)", 1.0, positive=True, maximum=1.0),
         Field("mesh_subdivisions", int, "icosphere subdivisions (3 gives 642 nodes)", 3,

@@ -32,9 +32,9 @@ EFFECTS = (
 
 SECTIONS = {
     "two_drag": (
-        Field("zeta1", float, "drag coefficient on 0 < t < T/2", REQUIRED, DRAG, "kg s-1",
+        Field("zeta1", float, "drag coefficient on 0 < t < T/2", REQUIRED, DRAG,
               positive=True),
-        Field("zeta2", float, "drag coefficient on T/2 < t < T", REQUIRED, DRAG, "kg s-1",
+        Field("zeta2", float, "drag coefficient on T/2 < t < T", REQUIRED, DRAG,
               positive=True),
     ),
     "numerics": (
