@@ -3,6 +3,7 @@
 # --wrap job, srun with 3 tasks, 3-element array, afterany dependency,
 # USR1 delivered via scancel --signal --batch and via --signal=B:USR1@N.
 # Every wait is bounded. Exits non-zero with a message on the first failure.
+# shellcheck disable=SC2016  # job scripts are meant to expand in the job
 set -euo pipefail
 
 me="slurm/smoke.sh"

@@ -17,6 +17,7 @@ die() { echo "$me: ERROR: $*" >&2; exit 1; }
 
 # If we fail, also print `false` on stdout so that `eval "$(start.sh P)"`
 # fails too (an eval of empty output would otherwise succeed silently).
+# shellcheck disable=SC2154
 trap 'rc=$?; [ $rc = 0 ] || echo "echo \"slurm/start.sh failed (rc=$rc)\" >&2; false"' EXIT
 
 [ $# -eq 1 ] && [ -n "$1" ] || die "usage: start.sh PREFIX"
@@ -39,7 +40,19 @@ CTLD_PORT=${SLURMCI_CTLD_PORT:-6817}
 SLURMD_PORT=${SLURMCI_SLURMD_PORT:-6818}
 NODE=$(hostname -s)
 CONF=$P/etc/slurm.conf
-MSOCK=$P/munge/munge.socket.2
+# munged runs as user "munge" and insists on secure, reachable directories;
+# PREFIX may be 0700 (mktemp -d) or under a world-writable dir, so its
+# socket/pid/seed/log live in a root-owned per-PREFIX dir under /run instead
+# (same id computed by stop.sh). Also keeps the unix socket path short.
+RID=$(printf '%s' "$P" | cksum | cut -d' ' -f1)
+MDIR=/run/slurmci/$RID
+MSOCK=$MDIR/munge.socket.2
+# slurmstepd creates unix sockets in SlurmdSpoolDir (<dir>/<node>_<job>.<step>,
+# max 107 bytes): fall back to /run if PREFIX is too long for that.
+SPOOL=$P/spool
+if [ $(( ${#SPOOL} + ${#NODE} + 24 )) -gt 100 ]; then
+    SPOOL=/run/slurmci/$RID-spool
+fi
 
 t0=$(date +%s.%N)
 
@@ -64,15 +77,12 @@ done
 
 # 2. directories --------------------------------------------------------------
 mkdir -p "$P/etc" "$P/log" "$P/run"
-rm -rf "$P/state" "$P/spool"            # fresh cluster each start (only our subdirs)
-mkdir -p "$P/state" "$P/spool"
-# munged is picky: its dirs must be owned by munge (or root) and not
-# group/world writable.
-install -d -o munge -g munge -m 0755 "$P/munge"
-rm -f "$P/munge/"*
-: >"$P/log/munged.log"; chown munge:munge "$P/log/munged.log"; chmod 0600 "$P/log/munged.log"
-chmod 0755 "$P/log"
-install -d -o munge -g munge /run/munge 2>/dev/null || true
+rm -rf "$P/state" "$P/spool" "$MDIR" "/run/slurmci/$RID-spool"   # fresh cluster each start (only our subdirs)
+mkdir -p "$P/state" "$SPOOL"
+install -d -o root -g root -m 0755 /run/slurmci
+install -d -o munge -g munge -m 0755 "$MDIR"
+[ "$SPOOL" = "$P/spool" ] || { mkdir -p "$SPOOL"; ln -sfn "$SPOOL" "$P/spool"; }
+ln -sfn "$MDIR/munged.log" "$P/log/munged.log"
 
 # 3. slurm.conf ---------------------------------------------------------------
 real_mem=$(slurmd -C 2>/dev/null | sed -n 's/.*RealMemory=\([0-9]*\).*/\1/p' | head -n1)
@@ -115,7 +125,7 @@ MessageTimeout=20
 SlurmdParameters=config_overrides
 PlugStackConfig=$P/etc/plugstack.conf
 StateSaveLocation=$P/state
-SlurmdSpoolDir=$P/spool
+SlurmdSpoolDir=$SPOOL
 SlurmctldPidFile=$P/run/slurmctld.pid
 SlurmdPidFile=$P/run/slurmd.pid
 SlurmctldLogFile=$P/log/slurmctld.log
@@ -130,7 +140,7 @@ export SLURM_CONF=$CONF
 
 dump_logs() {
     local f
-    for f in munged.log slurmctld.log slurmd.log; do
+    for f in munged.err munged.log slurmctld.log slurmd.log; do
         [ -s "$P/log/$f" ] && { echo "---- $P/log/$f (tail) ----"; tail -n 30 "$P/log/$f"; } >&2
     done
     return 0
@@ -146,17 +156,17 @@ fail() {
 start_munged() {
     runuser -u munge -- munged "$@" \
         --socket="$MSOCK" --key-file=/etc/munge/munge.key \
-        --pid-file="$P/munge/munged.pid" --log-file="$P/log/munged.log" \
-        --seed-file="$P/munge/munged.seed" </dev/null >/dev/null 2>"$P/log/munged.err"
+        --pid-file="$MDIR/munged.pid" --log-file="$MDIR/munged.log" \
+        --seed-file="$MDIR/munged.seed" </dev/null >/dev/null 2>"$P/log/munged.err"
 }
 if ! start_munged; then
     # typically "insecure" permissions on a parent of PREFIX (e.g. a
     # world-writable dir without sticky bit): fine for CI, so force it
     log "munged refused to start ($(tr '\n' ' ' <"$P/log/munged.err")); retrying with --force"
-    rm -f "$P/munge/"*
+    rm -f "$MDIR/"*
     start_munged --force || { cat "$P/log/munged.err" >&2; fail "munged failed to start"; }
 fi
-cp "$P/munge/munged.pid" "$P/run/munged.pid"
+cp "$MDIR/munged.pid" "$P/run/munged.pid"
 ok=0
 for _ in $(seq 50); do
     if munge -n -S "$MSOCK" 2>/dev/null | unmunge -S "$MSOCK" >/dev/null 2>&1; then ok=1; break; fi

@@ -14,17 +14,34 @@ die() { echo "$me: ERROR: $*" >&2; exit 1; }
 [ -d "$1" ] || exit 0                       # nothing was ever started there
 P=$(cd "$1" && pwd -P)
 CONF=$P/etc/slurm.conf
+RID=$(printf '%s' "$P" | cksum | cut -d' ' -f1)
+MDIR=/run/slurmci/$RID                       # see start.sh
 
 is_proc() { [ "$(cat "/proc/$1/comm" 2>/dev/null)" = "$2" ]; }
 
 # pid of daemon $1 from its pid file(s), only if alive and really that daemon
+# of this PREFIX: comm must match and its command line must name our
+# slurm.conf (slurmctld/slurmd: -f CONF) or our munge socket (munged).
 live_pid() {
-    local name=$1 pf pid
+    local name=$1 pf pid arg
     shift
+    case "$name" in
+        munged) arg="--socket=$MDIR/munge.socket.2" ;;
+        *) arg=$CONF ;;
+    esac
     for pf in "$P/run/$name.pid" "$@"; do
         [ -s "$pf" ] || continue
         pid=$(tr -dc '0-9' <"$pf")
-        [ -n "$pid" ] && is_proc "$pid" "$name" && { echo "$pid"; return 0; }
+        if [ -z "$pid" ] || ! is_proc "$pid" "$name"; then continue; fi
+        grep -qzxF -- "$arg" "/proc/$pid/cmdline" 2>/dev/null || continue
+        echo "$pid"; return 0
+    done
+    # pid file lost or stale: look for that daemon started with our args
+    for pf in /proc/[0-9]*; do
+        pid=${pf#/proc/}
+        is_proc "$pid" "$name" || continue
+        grep -qzxF -- "$arg" "$pf/cmdline" 2>/dev/null || continue
+        echo "$pid"; return 0
     done
     return 1
 }
@@ -99,10 +116,16 @@ done
 [ ${#pairs[@]} -eq 0 ] || reap 5 "${pairs[@]}"
 
 # 4. munged last
-if pid=$(live_pid munged "$P/munge/munged.pid"); then
+if pid=$(live_pid munged "$MDIR/munged.pid"); then
     log "stopping munged (pid $pid)"
     kill -TERM "$pid" 2>/dev/null || true
     reap 10 "$pid:munged"
 fi
 rm -f "$P/run/munged.pid"
+# runtime dir of munged (and spool, if it had to go there); keep the log
+if [ -d "$MDIR" ]; then
+    [ -f "$MDIR/munged.log" ] && [ -L "$P/log/munged.log" ] && { rm -f "$P/log/munged.log"; cp "$MDIR/munged.log" "$P/log/munged.log" 2>/dev/null || true; }
+    rm -rf "$MDIR"
+fi
+rm -rf "/run/slurmci/$RID-spool"
 exit 0
