@@ -16,6 +16,7 @@ from swimhpc.errors import InputError, SwimhpcError
 #: modules that add sub-commands (each: ``register(subparsers)``)
 COMMAND_MODULES = (
     "swimhpc.commands.scene",
+    "swimhpc.commands.campaign",
 )
 
 

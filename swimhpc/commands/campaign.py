@@ -1,0 +1,127 @@
+"""``swimhpc plan | run | status | merge | plot``: campaigns.
+
+* ``plan [--json] CAMPAIGN``: stages, task count, cube schema, predicted cost; writes nothing.
+* ``run CAMPAIGN [--workers N] [--shard I/N] [--max-tasks K] [--time-limit S]``: local by
+  default; under ``mpiexec -n N`` rank 0 is the master. SIGTERM/SIGUSR1 drain and exit 0.
+* ``status [--json] CAMPAIGN``: counts per stage and slice; exit 0.
+* ``merge CAMPAIGN``: writes ``<outdir>/cube.nc`` atomically and prints its path.
+* ``plot CUBE [--out DIR]``: phase-diagram PNGs and the zero crossings as CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def _spec(path: str):
+    from swimhpc.campaign.spec import load_campaign
+
+    return load_campaign(path)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from swimhpc.campaign.plan import build_plan, to_json
+    from swimhpc.storage import ledger
+
+    spec = _spec(args.campaign)
+    scan = ledger.scan(spec.outdir, verify=False) if spec.outdir.is_dir() else None
+    measured = {tid: r.runtime for tid, r in scan.records.items()} if scan else None
+    plan = build_plan(spec, measured)
+    if args.json:
+        print(to_json(plan))
+        return 0
+    s = plan.summary()
+    print(f"campaign {s['campaign']} -> {s['output_dir']}")
+    for name, st in s["stages"].items():
+        print(f"  stage {name}: {st['tasks']} tasks, predicted {st['predicted_s']:.3g} s "
+              f"({len(st['kernels'])} kernel key{'s' * (len(st['kernels']) != 1)})")
+    dims = "  ".join(f"{d}={n}" for d, n in s["cube"]["dims"].items())
+    print(f"  cube dims: {dims}")
+    for name, c in s["cube"]["coords"].items():
+        vals = c["values"]
+        shown = ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in vals[:6])
+        print(f"    {name} (dim {c['dim']}, sets {c['sets']}): [{shown}"
+              f"{', ...' if len(vals) > 6 else ''}] ({len(vals)})")
+    print(f"  tasks {s['tasks']}, predicted CPU time {s['predicted_cpu_s']:.3g} s "
+          f"({s['cost_model']})")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from swimhpc.execution.mpi import comm_world
+    from swimhpc.execution.session import parse_shard, run_campaign
+
+    comm = comm_world()
+    spec = _spec(args.campaign)  # every rank checks the file: bad input exits 2 everywhere
+    shard = parse_shard(args.shard)
+    if args.workers is not None and args.workers < 0:
+        from swimhpc.errors import InputError
+
+        raise InputError("--workers", f"must be >= 0, got {args.workers}")
+    report = run_campaign(spec, args.workers, shard, args.max_tasks, args.time_limit,
+                          quiet=args.quiet, comm=comm)
+    if comm is None or comm.Get_rank() == 0:
+        print(report.line())
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    from swimhpc.storage.status import render, status
+
+    st = status(_spec(args.campaign))
+    print(json.dumps(st, indent=2, default=str) if args.json else render(st))
+    return 0
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from swimhpc.storage.cube import merge
+
+    print(merge(_spec(args.campaign)))
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from swimhpc.analysis.figures import plot_cube
+
+    for path in plot_cube(args.cube, args.out):
+        print(path)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="print the stages, tasks, cube schema and predicted cost "
+                       "of a campaign (writes nothing)")
+    p.add_argument("campaign", help="campaign TOML file")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=_plan)
+
+    p = sub.add_parser("run", help="run the missing tasks of a campaign (local, or MPI under "
+                       "mpiexec)")
+    p.add_argument("campaign", help="campaign TOML file")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: the CPUs available; 0 = run in "
+                   "this process, without isolation)")
+    p.add_argument("--shard", metavar="I/N", help="run shard I of N of the pending tasks "
+                   "(by task id hash: stable across resubmissions)")
+    p.add_argument("--max-tasks", type=int, default=None, help="run at most this many tasks")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="stop handing out tasks after this many seconds")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(handler=_run)
+
+    p = sub.add_parser("status", help="done/pending/failed/unstable per stage and slice")
+    p.add_argument("campaign", help="campaign TOML file")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=_status)
+
+    p = sub.add_parser("merge", help="merge the results into <outdir>/cube.nc")
+    p.add_argument("campaign", help="campaign TOML file")
+    p.set_defaults(handler=_merge)
+
+    p = sub.add_parser("plot", help="phase-diagram PNGs (and crossing values) from a cube")
+    p.add_argument("cube", help="cube.nc written by swimhpc merge")
+    p.add_argument("--out", default=None, help="folder for the PNGs (default: next to the "
+                   "cube, in plots/)")
+    p.set_defaults(handler=_plot)
+

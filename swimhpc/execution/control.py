@@ -1,0 +1,84 @@
+"""Graceful stop (SIGTERM / SIGUSR1 / SIGINT: stop handing out, let running tasks finish) and
+the periodic progress line with an ETA."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
+
+
+class StopFlag:
+    """Set by a stop signal, by ``--time-limit`` or by ``--max-tasks``."""
+
+    def __init__(self, time_limit: float | None = None):
+        self.reason = ""
+        self.deadline = time.monotonic() + time_limit if time_limit else None
+        self._old = {}
+
+    def install(self) -> "StopFlag":
+        for sig in STOP_SIGNALS:
+            self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
+    def _handler(self, signum, frame) -> None:
+        if not self.reason:
+            self.reason = f"signal {signal.Signals(signum).name}"
+            print(f"swimhpc: {self.reason}: no new tasks; letting running tasks finish",
+                  file=sys.stderr, flush=True)
+
+    def set(self, reason: str) -> None:
+        self.reason = self.reason or reason
+
+    @property
+    def stopped(self) -> bool:
+        if not self.reason and self.deadline is not None and time.monotonic() > self.deadline:
+            self.reason = "time limit"
+        return bool(self.reason)
+
+
+def ignore_stop_signals() -> None:
+    """Workers finish their task; the master decides when they stop."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+class Progress:
+    """Prints ``done/total, failures, rate, ETA`` at most every ``every`` seconds."""
+
+    def __init__(self, total: int, every: float = 2.0, stream=sys.stderr, quiet=False):
+        self.total, self.every, self.stream, self.quiet = total, every, stream, quiet
+        self.start = self.last = time.monotonic()
+        self.counts = {"ok": 0, "failed": 0, "unstable": 0}
+
+    @property
+    def done(self) -> int:
+        return sum(self.counts.values())
+
+    def update(self, status: str, force: bool = False) -> None:
+        self.counts[status] = self.counts.get(status, 0) + 1
+        self.maybe_print(force)
+
+    def maybe_print(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.quiet or (not force and now - self.last < self.every):
+            return
+        self.last = now
+        print(self.line(), file=self.stream, flush=True)
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        left = self.total - self.done
+        eta = left / rate if rate > 0 else float("inf")
+        eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if eta != float("inf") else "?"
+        return (f"[swimhpc] {self.done}/{self.total} tasks  ok {self.counts['ok']}  failed "
+                f"{self.counts['failed']}  unstable {self.counts['unstable']}  "
+                f"{rate:.1f} tasks/s  elapsed {elapsed:.0f}s  ETA {eta_s}")

@@ -1,0 +1,49 @@
+"""TEST-ONLY fault injection (never set in production).
+
+When the environment variable ``SWIMHPC_TEST_FAULTS`` holds a JSON list of
+``{"where": {axis: value, ...}, "fault": F}`` (or ``"stage": "sedimentation"`` instead of
+``where``), a task matching it misbehaves before it runs: ``raise`` (an exception),
+``exit`` (the process exits with status 3), ``segv`` (the process gets SIGSEGV), ``nan``
+(the result's scalars become NaN with status ok, as a broken solver would return) or
+``sleep:SECONDS``. The tests of failure isolation, kill/resume and the benchmarks use it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from typing import Any
+
+ENV = "SWIMHPC_TEST_FAULTS"
+
+
+def fault_for(payload: dict[str, Any]) -> str | None:
+    text = os.environ.get(ENV)
+    if not text:
+        return None
+    for rule in json.loads(text):
+        if "stage" in rule and rule["stage"] != payload["stage"]:
+            continue
+        where = rule.get("where", {})
+        coords = payload.get("coords", {})
+        if all(coords.get(k) == v for k, v in where.items()):
+            return rule["fault"]
+    return None
+
+
+def inject_before(fault: str | None) -> None:
+    if fault is None or fault == "nan":
+        return
+    if fault == "raise":
+        raise RuntimeError("injected test fault: raise")
+    if fault == "exit":
+        os._exit(3)
+    if fault == "segv":
+        os.kill(os.getpid(), signal.SIGSEGV)
+        time.sleep(5)
+    if fault.startswith("sleep:"):
+        time.sleep(float(fault.split(":", 1)[1]))
+        return
+    raise ValueError(f"unknown test fault {fault!r}")

@@ -1,0 +1,141 @@
+"""MPI master/worker: rank 0 hands out batches, the other ranks pull them.
+
+* Dispatch: the master keeps ``PREFETCH`` batches in flight per worker, so a worker never
+  waits for the round trip; batch sizes come from the scheduler (predicted cost budget and a
+  guided limit), so 10^4 empty tasks per second pass with two workers while long tasks travel
+  one by one, longest first.
+* Isolation: each worker rank runs its tasks in one local child process
+  (:class:`~swimhpc.execution.local.ChildWorker`); when the child dies the rank reports the
+  task it was running and starts a new child, so a crash costs one task, not the job.
+* Stop: on SIGTERM/SIGUSR1 the master stops handing out work and sends ``DRAIN``; a worker
+  finishes the batch it is running (batches are capped at ~50 ms of predicted work, or one
+  task), returns the prefetched ones unstarted, and the master exits 0 once every worker has
+  reported.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from swimhpc.execution.control import Progress, StopFlag, ignore_stop_signals
+from swimhpc.execution.local import DEFAULT_FN, ChildWorker, handle_death, record_blocked
+from swimhpc.execution.schedule import Scheduler
+from swimhpc.storage import ledger
+
+TASKS, RESULTS, DRAIN, QUIT = 1, 2, 3, 4
+PREFETCH = 2
+POLL_S = 0.0002
+
+
+def comm_world():
+    """COMM_WORLD when this process runs under an MPI launcher with more than one rank."""
+    import os
+
+    launched = any(v in os.environ for v in ("PMI_RANK", "PMI_SIZE", "PMIX_RANK",
+                                             "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS",
+                                             "HYDRA_CONTROL_FD", "PMI_FD"))
+    if not launched:
+        return None
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    return comm if comm.Get_size() > 1 else None
+
+
+def master(comm, sched: Scheduler, outdir: Path, stop: StopFlag, progress: Progress) -> None:
+    from mpi4py import MPI
+
+    workers = list(range(1, comm.Get_size()))
+    held: dict[int, list[list[dict[str, Any]]]] = {w: [] for w in workers}
+    writer = ledger.IndexWriter(outdir)
+    drained: set[int] = set()
+    status = MPI.Status()
+
+    def feed(w: int) -> None:
+        while not stop.stopped and len(held[w]) < PREFETCH:
+            record_blocked(sched, outdir, writer, progress)
+            batch = sched.take(sched.guided(len(workers)))
+            if not batch:
+                return
+            held[w].append(batch)
+            comm.send(batch, dest=w, tag=TASKS)
+
+    try:
+        for w in workers:
+            feed(w)
+        while any(held.values()):
+            if stop.stopped:
+                for w in workers:
+                    if w not in drained:
+                        comm.send(None, dest=w, tag=DRAIN)
+                        drained.add(w)
+            if not comm.Iprobe(source=MPI.ANY_SOURCE, tag=RESULTS, status=status):
+                time.sleep(POLL_S)  # a Python-level wait, so that stop signals are handled
+                progress.maybe_print()
+                continue
+            w = status.Get_source()
+            done, died, unstarted = comm.recv(source=w, tag=RESULTS)
+            held[w].pop(0)
+            for summary in done:
+                sched.finish(summary)
+                progress.update(summary["status"])
+            if died is not None:
+                handle_death(sched, died[0], died[1], died[2], outdir, writer, progress)
+            for payload in unstarted:
+                sched.give_back(payload, died=False)
+            feed(w)
+            if sched.ready:  # tasks released by this result may feed idle workers
+                for v in workers:
+                    if not held[v]:
+                        feed(v)
+            progress.maybe_print()
+        record_blocked(sched, outdir, writer, progress)
+    finally:
+        for w in workers:
+            comm.send(None, dest=w, tag=QUIT)
+        writer.close()
+
+
+def worker(comm, outdir: Path, fn: str = DEFAULT_FN, isolate: bool = True) -> None:
+    from mpi4py import MPI
+
+    ignore_stop_signals()
+    status = MPI.Status()
+    child = ChildWorker(outdir, fn) if isolate else None
+    if not isolate:
+        from swimhpc.execution.local import resolve
+
+        run, writer = resolve(fn), ledger.IndexWriter(outdir)
+    draining = False
+    try:
+        while True:
+            msg = comm.recv(source=0, tag=MPI.ANY_TAG, status=status)
+            tag = status.Get_tag()
+            if tag == QUIT:
+                break
+            if tag == DRAIN:
+                draining = True
+                continue
+            batch: list[dict[str, Any]] = msg
+            done, died, unstarted = [], None, []
+            if not draining and comm.Iprobe(source=0, tag=DRAIN):  # may overtake prefetch
+                comm.recv(source=0, tag=DRAIN)
+                draining = True
+            if draining:
+                unstarted = batch
+            elif child is None:
+                done = [run(p, outdir, writer) for p in batch]
+            else:
+                for event in child.run_batch(batch):
+                    if event[0] == "done":
+                        done.append(event[1])
+                    else:
+                        died = event[1:]
+            comm.send((done, died, unstarted), dest=0, tag=RESULTS)
+    finally:
+        if child is not None:
+            child.close()
+        else:
+            writer.close()

@@ -1,0 +1,139 @@
+"""One ``swimhpc run``: plan, read the ledger, run what is missing, leave the ledger consistent.
+
+Resume is a set difference: planned tasks minus those with a readable result on disk.
+Result files that are unreadable are moved to ``corrupt/`` and run again; files whose ids are
+no longer planned are *stale* (reported by ``status``, ignored by ``merge``). ``--shard I/N``
+keeps the pending tasks whose id hash falls in shard I (stable across resubmissions), plus
+the sedimentation tasks they depend on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from swimhpc.campaign.plan import Plan, build_plan
+from swimhpc.campaign.spec import CampaignSpec
+from swimhpc.execution.control import Progress, StopFlag
+from swimhpc.execution.schedule import Scheduler
+from swimhpc.storage import ledger
+
+
+def shard_of(tid: str, n: int) -> int:
+    return int(hashlib.sha256(tid.encode()).hexdigest()[:8], 16) % n
+
+
+def parse_shard(text: str | None) -> tuple[int, int] | None:
+    from swimhpc.errors import InputError
+
+    if not text:
+        return None
+    try:
+        i, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise InputError("--shard", f"must look like I/N (e.g. 0/8), got {text!r}") from None
+    if not (n >= 1 and 0 <= i < n):
+        raise InputError("--shard", f"needs 0 <= I < N, got {text!r}")
+    return i, n
+
+
+def plan_key(spec: CampaignSpec) -> str:
+    from swimhpc import __version__
+    from swimhpc.solvers.registry import SOLVERS
+
+    text = json.dumps({"raw": spec.raw, "scene": spec.scene, "version": __version__,
+                       "solvers": {k: v.version for k, v in SOLVERS.items()}},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def load_plan(spec: CampaignSpec, scan: ledger.Scan | None = None) -> Plan:
+    measured = {tid: r.runtime for tid, r in scan.records.items()} if scan else None
+    return build_plan(spec, measured)
+
+
+def cache_plan(plan: Plan) -> None:
+    rows = [[t.id, t.stage, list(plan.cells.get(t.id, ())), t.depends[0] if t.depends else ""]
+            for t in plan.tasks]
+    ledger.write_plan_cache(plan.spec.outdir, plan_key(plan.spec), rows)
+
+
+def done_summaries(scan: ledger.Scan) -> dict[str, dict[str, Any]]:
+    return {tid: {"id": tid, "status": r.status, "v_n": r.scalars.get("v_n"),
+                  "runtime": r.runtime} for tid, r in scan.records.items()}
+
+
+@dataclass
+class RunReport:
+    planned: int
+    already_done: int
+    to_run: int
+    ran: int
+    counts: dict[str, int]
+    stopped: str
+    corrupt: int
+
+    def line(self) -> str:
+        c = "  ".join(f"{k} {v}" for k, v in self.counts.items())
+        return (f"planned {self.planned}, already done {self.already_done}, ran {self.ran} of "
+                f"{self.to_run} ({c})" + (f"; corrupt files recomputed: {self.corrupt}"
+                                          if self.corrupt else "")
+                + (f"; stopped early ({self.stopped}): run again to resume" if self.stopped
+                   else ""))
+
+
+def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[int, int] | None
+                 = None, max_tasks: int | None = None, time_limit: float | None = None,
+                 quiet: bool = False, comm=None) -> RunReport:
+    from swimhpc.execution import local, mpi
+
+    outdir = spec.outdir
+    outdir.mkdir(parents=True, exist_ok=True)
+    (outdir / ledger.TASKS).mkdir(exist_ok=True)
+    if comm is not None and comm.Get_rank() != 0:
+        mpi.worker(comm, outdir)
+        return RunReport(0, 0, 0, 0, {}, "", 0)
+    scan = ledger.scan(outdir)
+    for tid in scan.corrupt:
+        moved = ledger.quarantine(outdir, tid)
+        print(f"swimhpc: corrupt result {tid} moved to {moved}; it runs again", file=sys.stderr)
+    if scan.unindexed:  # repair the index for files whose entry was lost
+        writer = ledger.IndexWriter(outdir)
+        for tid, rec in scan.unindexed.items():
+            writer.done(tid, rec)
+        writer.close()
+    plan = load_plan(spec, scan)
+    cache_plan(plan)
+    done = done_summaries(scan)
+    todo = [t for t in plan.tasks if t.id not in done]
+    if shard is not None:
+        i, n = shard
+        mine = [t for t in todo if t.stage == "shaking" and shard_of(t.id, n) == i]
+        deps = {d for t in mine for d in t.depends}
+        todo = [t for t in todo if t.id in deps] + mine
+    if max_tasks is not None:
+        keep = {t.id for t in todo if t.stage == "sedimentation"}
+        shaking = [t for t in todo if t.stage == "shaking"][:max(0, max_tasks - len(keep))]
+        todo = [t for t in todo if t.id in keep][:max_tasks] + shaking
+    sched = Scheduler(todo, {tid: done[tid] for t in todo for tid in t.depends if tid in done})
+    progress = Progress(len(todo), quiet=quiet)
+    stop = StopFlag(time_limit).install()
+    try:
+        if comm is not None:
+            mpi.master(comm, sched, outdir, stop, progress)
+        elif workers == 0:
+            local.run_inprocess(sched, outdir, stop, progress)
+        else:
+            n = min(workers or local.default_workers(), max(1, len(todo)))
+            local.run_pool(sched, outdir, n, stop, progress)
+    finally:
+        stop.restore()
+    progress.maybe_print(force=True)
+    return RunReport(len(plan.tasks), len(plan.tasks) - len([t for t in plan.tasks
+                                                             if t.id not in done]),
+                     len(todo), progress.done, dict(progress.counts), stop.reason,
+                     len(scan.corrupt))

@@ -1,0 +1,141 @@
+"""Merge the ledger into ``cube.nc``: one labeled array per variable over the grid axes.
+
+Variables: ``v_n``, ``v_s`` (from the task's sedimentation run, or the solver's own v_s),
+``v_n_over_v_s`` (= v_n / |v_s|), ``status`` (ok | failed | unstable | pending |
+not_planned), ``runtime``, ``Re``, ``St`` and, with ``output.series = true``, the time series.
+A missing task is NaN with status ``pending``; a cell that no grid point fills (filters, extra
+points) is ``not_planned``. The cube opens with a plain ``xr.open_dataset``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swimhpc.storage import ledger
+
+CUBE = "cube.nc"
+VARS = ("v_n", "v_s", "v_n_over_v_s", "runtime", "Re", "St")
+
+
+def build_cube(spec, rows: list[list[Any]], scan: ledger.Scan):
+    import xarray as xr
+
+    from swimhpc.campaign.axes import REGISTRY
+    from swimhpc.storage.provenance import attributes
+    from swimhpc.variables import VARIABLES, unit_string
+
+    dims = tuple(group[0] for group in spec.grid.dims)
+    coord_values = spec.grid.coords()
+    shape = tuple(len(v) for v in coord_values.values())
+    arrays = {v: np.full(shape, np.nan) for v in VARS}
+    status = np.full(shape, "not_planned", dtype=object)
+    sed = {}
+    for tid, stage, cell, dep in rows:
+        if stage != "shaking":
+            rec = scan.records.get(tid)
+            sed[tid] = rec.scalars["v_n"] if rec and rec.status == "ok" else math.nan
+    cells = []
+    for tid, stage, cell, dep in rows:
+        if stage != "shaking":
+            continue
+        idx = tuple(cell)
+        rec = scan.records.get(tid)
+        cells.append((idx, tid))
+        status[idx] = rec.status if rec else "pending"
+        if dep:
+            arrays["v_s"][idx] = sed.get(dep, math.nan)
+        if rec is None:
+            continue
+        for k in ("v_n", "Re", "St"):
+            arrays[k][idx] = rec.scalars[k]
+        if not dep:
+            arrays["v_s"][idx] = rec.scalars["v_s"]
+        arrays["runtime"][idx] = rec.runtime
+    with np.errstate(divide="ignore", invalid="ignore"):
+        arrays["v_n_over_v_s"] = arrays["v_n"] / np.abs(arrays["v_s"])
+    coords: dict[str, Any] = {}
+    for group, values in zip(spec.grid.dims, coord_values.values()):
+        for i, a in enumerate(group):
+            ax = spec.axis(a)
+            target = ax.key or REGISTRY[ax.derived].target
+            coords[a] = xr.Variable((group[0],), np.array([v[i] for v in values]),
+                                    {"long_name": ax.doc or (ax.derived or ax.key),
+                                     "sets": target, "units": "1" if ax.derived else
+                                     _units(target)})
+    data_vars = {}
+    for name, arr in arrays.items():
+        long_name, dim = VARIABLES.get(name, (name, (0, 0, 0)))
+        attrs = {"long_name": long_name, "units": unit_string(dim)}
+        if name == "runtime":
+            attrs.update(long_name="wall time of the task", units="s")
+        data_vars[name] = xr.Variable(dims, arr, attrs)
+    data_vars["status"] = xr.Variable(dims, status.astype(str), {
+        "long_name": "task status", "flag_meanings": "ok failed unstable pending not_planned"})
+    if spec.series:
+        data_vars.update(_series(spec.outdir, dims, shape, cells, scan))
+    counts = {s: int((status == s).sum()) for s in ("ok", "failed", "unstable", "pending")}
+    attrs = {"campaign": spec.name, "description": spec.description,
+             "campaign_file": str(spec.path or ""), "Conventions": "CF-1.8",
+             "task_counts": json.dumps(counts), "complete": int(counts["pending"] == 0),
+             "scene_json": json.dumps(spec.scene, sort_keys=True, default=str)}
+    attrs.update({f"merged_by_{k}": v for k, v in attributes().items()})
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _units(key: str) -> str:
+    """Model units of a scene key, from the scene schema and the solvers' own sections."""
+    from swimhpc.scene import schema
+    from swimhpc.solvers.registry import SOLVERS
+    from swimhpc.variables import unit_string
+
+    section, _, name = key.partition(".")
+    tables = [getattr(schema, section.upper(), ())]
+    tables += list(schema.SHAPES.values()) if section == "particle" else []
+    tables += [s.sections.get(section, ()) for s in SOLVERS.values()]
+    for fields in tables:
+        for f in fields:
+            if f.name == name:
+                return unit_string(f.dim)
+    return "1"
+
+
+def _series(outdir: Path, dims, shape, cells, scan):
+    """Time series of the ok cells (same length in every cell), NaN elsewhere."""
+    import xarray as xr
+
+    out: dict[str, Any] = {}
+    for idx, tid in cells:
+        rec = scan.records.get(tid)
+        if rec is None or rec.status != "ok":
+            continue
+        with xr.open_dataset(ledger.result_path(outdir, tid)) as ds:
+            for name, var in ds.data_vars.items():
+                if "time" not in var.dims:
+                    continue
+                if name not in out:
+                    out[name] = (np.full(shape + var.shape, np.nan), var.dims, dict(var.attrs),
+                                 ds["time"].values)
+                arr = out[name][0]
+                if arr.shape[len(shape):] == var.shape:
+                    arr[idx] = var.values
+    result = {name: xr.Variable(dims + tuple(f"series_{d}" for d in vdims), arr, attrs)
+              for name, (arr, vdims, attrs, _t) in out.items()}
+    if out:
+        result["series_time"] = xr.Variable(("series_time",), next(iter(out.values()))[3],
+                                            {"long_name": "time within the series"})
+    return result
+
+
+def merge(spec) -> Path:
+    """Write ``<outdir>/cube.nc`` atomically (replacing an older cube) and return its path."""
+    from swimhpc.storage.netcdf import write_atomic
+    from swimhpc.storage.status import planned_rows
+
+    scan = ledger.scan(Path(spec.outdir))
+    cube = build_cube(spec, planned_rows(spec), scan)
+    return write_atomic(cube, Path(spec.outdir) / CUBE, overwrite=True)

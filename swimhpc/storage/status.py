@@ -1,0 +1,74 @@
+"""``swimhpc status``: done / pending / failed / unstable per stage and per slice, from the
+ledger's names and index alone (no result file is opened unless its index entry is missing)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from swimhpc.storage import ledger
+
+KINDS = ("done", "pending", "failed", "unstable")
+
+
+def planned_rows(spec) -> list[list[Any]]:
+    """[id, stage, cell index, dependency] of every planned task (cached by ``run``)."""
+    from swimhpc.execution.session import cache_plan, load_plan, plan_key
+
+    rows = ledger.read_plan_cache(spec.outdir, plan_key(spec))
+    if rows is None:
+        plan = load_plan(spec)
+        rows = [[t.id, t.stage, list(plan.cells.get(t.id, ())),
+                 t.depends[0] if t.depends else ""] for t in plan.tasks]
+        if spec.outdir.is_dir():
+            cache_plan(plan)
+    return rows
+
+
+def status(spec) -> dict[str, Any]:
+    scan = ledger.scan(Path(spec.outdir))
+    rows = planned_rows(spec)
+    kind = {"ok": "done", "failed": "failed", "unstable": "unstable"}
+    stages: dict[str, Counter] = {}
+    first = spec.grid.dims[0][0]
+    values = spec.grid.coords()[first]
+    slices: dict[Any, Counter] = {v[0]: Counter() for v in values}
+    planned = set()
+    for tid, stage, cell, _dep in rows:
+        planned.add(tid)
+        rec = scan.records.get(tid)
+        k = kind[rec.status] if rec is not None else "pending"
+        stages.setdefault(stage, Counter())[k] += 1
+        if stage == "shaking":
+            slices[values[cell[0]][0]][k] += 1
+    stale = sum(1 for tid in scan.records if tid not in planned)
+    out_stages = {s: {k: c.get(k, 0) for k in KINDS} | {"total": sum(c.values())}
+                  for s, c in stages.items()}
+    complete = all(c["pending"] == 0 for c in out_stages.values())
+    return {"campaign": spec.name, "output_dir": str(spec.outdir),
+            "tasks": len(rows), "stages": out_stages,
+            "slices": {"dim": first,
+                       "values": [{"value": v, **{k: c.get(k, 0) for k in KINDS}}
+                                  for v, c in slices.items()]},
+            "stale_results": stale, "corrupt_results": len(scan.corrupt),
+            "complete": complete and not scan.corrupt}
+
+
+def render(st: dict[str, Any]) -> str:
+    lines = [f"campaign {st['campaign']}: {st['tasks']} tasks in {st['output_dir']}"]
+    for name, c in st["stages"].items():
+        lines.append(f"  {name:14s} " + "  ".join(f"{k} {c[k]}" for k in KINDS + ("total",)))
+    sl = st["slices"]
+    if len(sl["values"]) <= 40:
+        lines.append(f"  by {sl['dim']}:")
+        for row in sl["values"]:
+            lines.append(f"    {row['value']!s:>12}  " + "  ".join(f"{k} {row[k]}"
+                                                                   for k in KINDS))
+    if st["stale_results"]:
+        lines.append(f"  stale results (no longer planned: scene or solver version changed): "
+                     f"{st['stale_results']}")
+    if st["corrupt_results"]:
+        lines.append(f"  corrupt results (recomputed by the next run): {st['corrupt_results']}")
+    lines.append("  complete" if st["complete"] else "  not complete")
+    return "\n".join(lines)
