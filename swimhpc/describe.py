@@ -22,10 +22,6 @@ def describe(scene) -> dict[str, Any]:
     model = assemble(scene)
     d = derived(scene)
     particle = {k: v for k, v in scene.particle.items() if v is not None}
-    if scene.solver == "two-drag":
-        M = d["mass"]
-        d["zeta1"], d["zeta2"] = scene.two_drag["zeta1"], scene.two_drag["zeta2"]
-        d["tau_v"] = M / min(d["zeta1"], d["zeta2"])
     out = {
         "solver": {"name": scene.solver, "doc": model.solver.doc,
                    "implemented": model.solver.implemented, "version": model.solver.version},
