@@ -119,7 +119,9 @@ def build_plan(spec: CampaignSpec, measured: dict[str, float] | None = None) -> 
             sid = task_id("sedimentation", s0.canonical_json(), {}, version)
             if sid not in sed:
                 k0, p0 = cost_of(s0)
-                sed[sid] = Task(sid, "sedimentation", (), s0.canonical_json(), (), (), p0, k0)
+                fixed = tuple((a, v) for a, v in point if a not in {r[0] for r in runtime})
+                sed[sid] = Task(sid, "sedimentation", fixed, s0.canonical_json(), (), (), p0,
+                                k0)
             depends = (sid,)
         scene_json = scene.canonical_json()
         tid = task_id("shaking", scene_json, pt, version)

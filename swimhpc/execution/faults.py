@@ -41,6 +41,9 @@ def inject_before(fault: str | None) -> None:
     if fault == "exit":
         os._exit(3)
     if fault == "segv":
+        import faulthandler
+
+        faulthandler.disable()  # a crash, not a traceback report
         os.kill(os.getpid(), signal.SIGSEGV)
         time.sleep(5)
     if fault.startswith("sleep:"):

@@ -93,9 +93,13 @@ def master(comm, sched: Scheduler, outdir: Path, stop: StopFlag, progress: Progr
             progress.maybe_print()
         record_blocked(sched, outdir, writer, progress)
     finally:
-        for w in workers:
-            comm.send(None, dest=w, tag=QUIT)
+        release_workers(comm)
         writer.close()
+
+
+def release_workers(comm) -> None:
+    for w in range(1, comm.Get_size()):
+        comm.send(None, dest=w, tag=QUIT)
 
 
 def worker(comm, outdir: Path, fn: str = DEFAULT_FN, isolate: bool = True) -> None:

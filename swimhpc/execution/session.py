@@ -92,12 +92,20 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
     from swimhpc.execution import local, mpi
 
     outdir = spec.outdir
-    outdir.mkdir(parents=True, exist_ok=True)
-    (outdir / ledger.TASKS).mkdir(exist_ok=True)
     if comm is not None and comm.Get_rank() != 0:
+        outdir.mkdir(parents=True, exist_ok=True)
         mpi.worker(comm, outdir)
         return RunReport(0, 0, 0, 0, {}, "", 0)
-    scan = ledger.scan(outdir)
+    try:
+        scan = ledger.scan(outdir)
+        plan = load_plan(spec, scan)  # bad input fails here, before anything is written
+    except BaseException:
+        if comm is not None:  # let the waiting workers go
+            from swimhpc.execution.mpi import release_workers
+
+            release_workers(comm)
+        raise
+    (outdir / ledger.TASKS).mkdir(parents=True, exist_ok=True)
     for tid in scan.corrupt:
         moved = ledger.quarantine(outdir, tid)
         print(f"swimhpc: corrupt result {tid} moved to {moved}; it runs again", file=sys.stderr)
@@ -106,7 +114,6 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
         for tid, rec in scan.unindexed.items():
             writer.done(tid, rec)
         writer.close()
-    plan = load_plan(spec, scan)
     cache_plan(plan)
     done = done_summaries(scan)
     todo = [t for t in plan.tasks if t.id not in done]

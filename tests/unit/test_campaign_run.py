@@ -1,0 +1,213 @@
+"""Running campaigns locally: results, resume, failure isolation, corrupt and stale results,
+shards, graceful stop."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+from _campaign_fixtures import SMALL, SWIMHPC, assert_same_cube, cli, cube_of, write_campaign
+
+from swimhpc.campaign.plan import build_plan
+from swimhpc.campaign.spec import load_campaign
+from swimhpc.execution.faults import ENV
+from swimhpc.execution.session import run_campaign, shard_of
+from swimhpc.storage import ledger
+from swimhpc.storage.status import status
+
+
+def _run(campaign, **kw):
+    kw.setdefault("quiet", True)
+    return run_campaign(load_campaign(campaign), **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    campaign = write_campaign(tmp_path_factory.mktemp("ref"))
+    rep = _run(campaign, workers=2)
+    assert rep.ran == 21 and rep.counts["ok"] == 21
+    return campaign, cube_of(campaign)
+
+
+def test_local_run_gives_a_complete_cube(reference):
+    campaign, cube = reference
+    assert dict(cube.sizes) == {"U": 6, "zeta2": 3}
+    assert (cube.status.values == "ok").all()
+    # v_s is the U = 0 run of the same particle; v_n / |v_s| is -1 at U -> 0
+    assert np.all(cube.v_s.values < 0)
+    np.testing.assert_allclose(cube.v_n_over_v_s, cube.v_n / abs(cube.v_s))
+    assert cube.v_n.attrs["units"] and cube.v_n.attrs["long_name"]
+    assert cube.U.attrs["sets"] == "shaking.amplitude"
+    # the planned amplitude is U/|v_s| * |v_s|
+    tid = next(iter(os.listdir(campaign.parent / "out" / "tasks")))
+    with xr.open_dataset(campaign.parent / "out" / "tasks" / tid) as ds:
+        for key in ("task_id", "git_hash", "library_versions", "host", "scene_json",
+                    "code_version", "mpi_library"):
+            assert key in ds.attrs, key
+
+
+def test_in_process_run_matches_the_pool(reference, tmp_path):
+    campaign = write_campaign(tmp_path)
+    _run(campaign, workers=0)
+    assert_same_cube(cube_of(campaign), reference[1])
+
+
+def test_resume_runs_nothing_twice(tmp_path):
+    campaign = write_campaign(tmp_path)
+    first = _run(campaign, workers=2, max_tasks=10)
+    assert first.ran == 10
+    second = _run(campaign, workers=2)
+    assert second.already_done == 10 and second.ran == 11
+    assert _run(campaign, workers=2).ran == 0
+    scan = ledger.scan(tmp_path / "out")
+    assert all(len(v) == 1 for v in scan.starts.values()) and len(scan.starts) == 21
+
+
+def test_failures_stay_local(tmp_path, monkeypatch):
+    campaign = write_campaign(tmp_path)
+    plan = build_plan(load_campaign(campaign))
+    us = [v[0] for v in plan.spec.grid.coords()["U"]]
+    faults = {"raise": us[0], "exit": us[1], "segv": us[2], "nan": us[3]}
+    monkeypatch.setenv(ENV, json.dumps([{"where": {"U": u, "zeta2": 6.0}, "fault": f}
+                                        for f, u in faults.items()]))
+    rep = _run(campaign, workers=2)
+    assert rep.counts == {"ok": 17, "failed": 3, "unstable": 1}
+    cube = cube_of(campaign)
+    st = {f: str(cube.status.sel(U=u, zeta2=6.0).item()) for f, u in faults.items()}
+    assert st == {"raise": "failed", "exit": "failed", "segv": "failed", "nan": "unstable"}
+    assert np.isnan(cube.v_n.sel(U=us[3], zeta2=6.0))
+    assert (cube.status.values == "ok").sum() == 18 - 4
+    scan = ledger.scan(tmp_path / "out")
+    by_u = {}
+    for tid, rows in plan.cells.items():
+        by_u[tid] = dict(next(t for t in plan.tasks if t.id == tid).coords)
+    diag = {}
+    for tid, c in by_u.items():
+        if c["zeta2"] == 6.0 and c["U"] in faults.values():
+            with xr.open_dataset(ledger.result_path(tmp_path / "out", tid)) as ds:
+                diag[c["U"]] = (ds.attrs["diagnostic"], int(ds.attrs["attempt"]),
+                                len(scan.starts.get(tid, [])))
+    assert "injected test fault" in diag[faults["raise"]][0]
+    assert "exited with status 3" in diag[faults["exit"]][0]
+    assert "SIGSEGV" in diag[faults["segv"]][0]
+    assert diag[faults["exit"]][1:] == (2, 2) and diag[faults["segv"]][1:] == (2, 2)
+    assert "NaN" in diag[faults["nan"]][0]
+    # a failed result is a result: the next run does not repeat it
+    monkeypatch.delenv(ENV)
+    assert _run(campaign, workers=2).ran == 0
+
+
+def test_failed_sedimentation_fails_its_dependents(tmp_path, monkeypatch):
+    campaign = write_campaign(tmp_path)
+    monkeypatch.setenv(ENV, json.dumps([{"stage": "sedimentation", "where": {"zeta2": 10.0},
+                                         "fault": "raise"}]))
+    rep = _run(campaign, workers=2)
+    assert rep.counts["failed"] == 7  # the U = 0 run and the six tasks that need its v_s
+    cube = cube_of(campaign)
+    assert (cube.status.sel(zeta2=10.0).values == "failed").all()
+    assert (cube.status.sel(zeta2=2.0).values == "ok").all()
+
+
+def test_corrupt_and_unindexed_results(reference, tmp_path):
+    campaign = write_campaign(tmp_path)
+    _run(campaign, workers=2)
+    out = tmp_path / "out"
+    victim = sorted((out / "tasks").iterdir())[3]
+    data = victim.read_bytes()
+    victim.write_bytes(data[: len(data) // 2])  # truncated
+    st = status(load_campaign(campaign))
+    assert st["corrupt_results"] == 1 and not st["complete"]
+    rep = _run(campaign, workers=2)
+    assert rep.ran == 1 and rep.corrupt == 1
+    assert len(list((out / "corrupt").iterdir())) == 1  # kept aside, not deleted
+    assert_same_cube(cube_of(campaign), reference[1])
+    # lose the whole index: the files are the truth
+    for f in (out / "index").iterdir():
+        f.unlink()
+    assert status(load_campaign(campaign))["complete"]
+    assert _run(campaign, workers=2).ran == 0
+
+
+def test_missing_tasks_merge_as_pending_and_stale_results_are_reported(tmp_path):
+    campaign = write_campaign(tmp_path)
+    _run(campaign, workers=2, max_tasks=8)
+    cube = cube_of(campaign)
+    pending = cube.status.values == "pending"
+    assert pending.sum() == 21 - 8 and np.isnan(cube.v_n.values[pending]).all()
+    assert cube.attrs["complete"] == 0
+    changed = write_campaign(tmp_path, SMALL.replace('"gravity.g" = 1.0', '"gravity.g" = 2.0'))
+    st = status(load_campaign(changed))
+    assert st["stale_results"] == 8 and st["stages"]["shaking"]["pending"] == 18
+
+
+def test_shards_partition_the_pending_tasks(reference, tmp_path):
+    campaign = write_campaign(tmp_path)
+    plan = build_plan(load_campaign(campaign))
+    ids = [t.id for t in plan.stage("shaking")]
+    assert [shard_of(i, 3) for i in ids] == [shard_of(i, 3) for i in ids]
+    for i in range(3):
+        _run(campaign, workers=1, shard=(i, 3))
+    st = status(load_campaign(campaign))
+    assert st["complete"] and st["stages"]["shaking"]["done"] == 18
+    assert_same_cube(cube_of(campaign), reference[1])
+
+
+def test_status_json_and_cli(reference, capsys):
+    campaign, _ = reference
+    r = cli("status", "--json", str(campaign))
+    assert r.returncode == 0, r.stderr
+    st = json.loads(r.stdout)
+    assert st["complete"] is True
+    assert st["stages"]["sedimentation"] == {"done": 3, "pending": 0, "failed": 0,
+                                             "unstable": 0, "total": 3}
+    assert sum(v["done"] for v in st["slices"]["values"]) == 18
+
+
+def test_sigterm_drains_and_exits_0(tmp_path):
+    campaign = write_campaign(tmp_path)
+    env = dict(os.environ, **{ENV: json.dumps([{"fault": "sleep:0.3"}])})
+    proc = subprocess.Popen(SWIMHPC + ["run", str(campaign), "--workers", "2"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = tmp_path / "out"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        scan = ledger.scan(out) if (out / "tasks").exists() else None
+        if scan and len(scan.records) >= 4:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stderr
+    assert "stopped early" in stdout and "SIGTERM" in stderr
+    scan = ledger.scan(out)
+    assert 4 <= len(scan.records) < 21
+    assert set(scan.starts) == set(scan.records)  # every started task finished
+    assert not [p for p in (out / "tasks").iterdir() if p.name.startswith(".")]
+    assert _run(campaign, workers=2).ran == 21 - len(scan.records)
+    assert status(load_campaign(campaign))["complete"]
+
+
+def test_plot_writes_pngs_and_crossings(reference, tmp_path):
+    campaign, cube = reference
+    r = cli("plot", str(campaign.parent / "out" / "cube.nc"), "--out", str(tmp_path / "p"))
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (tmp_path / "p").iterdir())
+    assert "small_phase_U_zeta2.png" in names and "small_1d_U.png" in names
+    rows = (tmp_path / "p" / "crossings.csv").read_text().splitlines()
+    assert rows[0] == "zeta2,U"
+    from swimhpc.analysis.phase import crossings
+
+    for row in rows[1:]:
+        z, u = map(float, row.split(","))
+        line = cube.v_n_over_v_s.sel(zeta2=z)
+        assert u in crossings(cube.U.values, line.values)
+        i = np.searchsorted(cube.U.values, u)
+        assert line.values[i - 1] * line.values[i] <= 0
+    assert math.isfinite(float(rows[1].split(",")[1]))
