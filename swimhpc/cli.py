@@ -17,6 +17,7 @@ from swimhpc.errors import InputError, SwimhpcError
 COMMAND_MODULES = (
     "swimhpc.commands.scene",
     "swimhpc.commands.campaign",
+    "swimhpc.commands.slurm",
 )
 
 

@@ -1,0 +1,34 @@
+#!/bin/bash
+# swimhpc job template (a) "single": one allocation runs the whole campaign.
+# Rendered by `swimhpc slurm render` from site profile {{profile}}; edit the profile (or
+# slurm/single.sbatch), not the rendered copy. Submit with `swimhpc slurm submit --kind single`
+# (which also queues the merge job) or `sbatch --output=LOGS/%x-%j.out single.sbatch`.
+#
+# Headers:
+#   --job-name         swimhpc-<campaign>-single (`scancel --name=...` cancels it)
+#   --nodes            [job].nodes of the profile
+#   --ntasks-per-node  [job].ntasks_per_node: MPI ranks per node; rank 0 is the master, the
+#                      others are workers (so at least 2 ranks in all)
+#   --cpus-per-task    [job].cpus_per_task: threads of each rank (OMP/NUMBA_NUM_THREADS)
+#   --time             [job].time: the walltime
+#   --signal=B:USR1@N  N = [chain].signal_lead_s: the batch shell gets USR1 N s before the
+#                      walltime and the runner drains (stops handing out tasks, exits 0);
+#                      run the script again (or the chain) to finish the rest
+#   and, only where the profile sets them: --partition, --account, --qos, --constraint,
+#   --mem and the [job].extra_sbatch lines.
+#SBATCH --job-name={{job_name}}
+#SBATCH --nodes={{nodes}}
+#SBATCH --ntasks-per-node={{ntasks_per_node}}
+#SBATCH --cpus-per-task={{cpus_per_task}}
+#SBATCH --time={{time}}
+#SBATCH --signal=B:USR1@{{signal_lead_s}}
+{{sbatch_site}}
+
+{{include _prologue.bash}}
+
+warmup
+log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
+rc=0
+run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" || rc=$?
+log "swimhpc run exited with status $rc (drained: $drained)"
+exit "$rc"
