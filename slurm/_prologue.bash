@@ -36,29 +36,52 @@ launch() {
 }
 
 # Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
-# --signal=B:USR1@N, or `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between
-# commands, so the runner runs in the background and we wait for it; the trap passes USR1 on
-# and the runner stops handing out tasks, lets running ones finish and exits 0.
+# --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
+# `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between commands, so the runner
+# runs in the background and we wait for it; the trap passes USR1 on (srun forwards it to the
+# ranks) and the runner stops handing out tasks, lets running ones finish and exits 0.
+# A process that has not installed its handler yet would die of USR1, so the signal reaches a
+# runner only once it has run DRAIN_GRACE_S seconds (a signal that came earlier is passed on
+# then): every job therefore dispatches for at least that long.
+DRAIN_GRACE_S=${SWIMHPC_DRAIN_GRACE_S:-10}
 drained=0
 run_pid=
+run_started=0
+pass_usr1() {  # pass_usr1: USR1 to the runner now, or once it is DRAIN_GRACE_S old
+    local pid=$run_pid age=$(( SECONDS - run_started ))
+    if [ "$age" -ge "$DRAIN_GRACE_S" ]; then
+        kill -USR1 "$pid" 2>/dev/null || true
+    else
+        ( sleep "$(( DRAIN_GRACE_S - age ))"; kill -USR1 "$pid" 2>/dev/null || true ) &
+    fi
+}
 on_usr1() {
     drained=1
     log "USR1: draining (no new tasks; running tasks finish)"
-    if [ -n "$run_pid" ]; then kill -USR1 "$run_pid" 2>/dev/null || true; fi
+    if [ -n "$run_pid" ]; then pass_usr1; fi
 }
 trap on_usr1 USR1
 
-# run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its status
+# run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its
+# status; a runner killed by USR1 (status 138: in its start-up or shut-down window) after a
+# drain request counts as drained (results are written atomically: nothing is lost but the
+# tasks it was running)
 run_bg() {
     local rc
     "$@" &
     run_pid=$!
+    run_started=$SECONDS
+    if [ "$drained" -eq 1 ]; then pass_usr1; fi
     while :; do
         rc=0
         wait "$run_pid" || rc=$?
         if ! kill -0 "$run_pid" 2>/dev/null; then break; fi
     done
     run_pid=
+    if [ "$rc" -eq 138 ] && [ "$drained" -eq 1 ]; then
+        log "the runner ended on USR1 (status 138) while draining: counted as drained"
+        rc=0
+    fi
     return "$rc"
 }
 

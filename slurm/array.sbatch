@@ -12,7 +12,8 @@
 #                      [array].max_array_size; %K = [array].throttle, at most K at once)
 #   --nodes, --ntasks-per-node, --cpus-per-task, --time: [job] of the profile, per array job
 #   --signal=B:USR1@N  N = [chain].signal_lead_s: the runner drains before the walltime; the
-#                      shards left over are done by a later run (any kind) of the campaign
+#                      array job then exits 3 (the merge job is dropped) and a later
+#                      submission (any kind) of the campaign finishes the rest
 #   and, only where the profile sets them: --partition, --account, --qos, --constraint,
 #   --mem and the [job].extra_sbatch lines.
 #SBATCH --job-name={{job_name}}
@@ -37,4 +38,9 @@ for (( shard = index; shard < shards; shard += width )); do
     if [ "$rc" -ne 0 ] || [ "$drained" -eq 1 ]; then break; fi
 done
 log "array job $index done with status $rc (drained: $drained)"
+if [ "$rc" -eq 0 ] && [ "$drained" -eq 1 ]; then
+    # shards left unfinished: exit non-zero so that the merge job (afterok) is dropped
+    log "drained before its shards were done: submit again (any kind) to finish them"
+    exit 3
+fi
 exit "$rc"

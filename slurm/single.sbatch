@@ -13,7 +13,8 @@
 #   --time             [job].time: the walltime
 #   --signal=B:USR1@N  N = [chain].signal_lead_s: the batch shell gets USR1 N s before the
 #                      walltime and the runner drains (stops handing out tasks, exits 0);
-#                      run the script again (or the chain) to finish the rest
+#                      the job then exits 3 (so the merge job is dropped): submit again
+#                      (or use the chain) to finish the rest
 #   and, only where the profile sets them: --partition, --account, --qos, --constraint,
 #   --mem and the [job].extra_sbatch lines.
 #SBATCH --job-name={{job_name}}
@@ -31,4 +32,10 @@ log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
 rc=0
 run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" || rc=$?
 log "swimhpc run exited with status $rc (drained: $drained)"
-exit "$rc"
+if [ "$rc" -ne 0 ]; then exit "$rc"; fi
+if ! campaign_complete; then
+    # exit non-zero so that the merge job (afterok) is dropped; the ledger is consistent
+    log "the campaign is not complete: submit again (any kind) to resume"
+    exit 3
+fi
+exit 0

@@ -114,7 +114,6 @@ def context(profile: SiteProfile, target: Target, kind: str) -> dict[str, str]:
     return {
         "kind": kind,
         "profile": profile.name,
-        "profile_source": shlex.quote(profile.source),
         "job_name": job_name(target, kind),
         "nodes": "1" if merge else str(profile.nodes),
         "ntasks_per_node": "1" if merge else str(profile.ntasks_per_node),

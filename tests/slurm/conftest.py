@@ -1,0 +1,43 @@
+"""Helpers of the Slurm tests: the profiles, a fixed fake project for the goldens, and the
+checks that a real cluster answers (tests marked ``slurm`` skip with the reason otherwise)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SITES = ROOT / "slurm" / "sites"
+GOLDEN = Path(__file__).resolve().parent / "golden"
+# a project path with spaces and both quote characters: every path in a script must be quoted
+FAKE = Path("/fake/My Project/it's \"quoted\" $HOME `x`")
+
+
+def cluster_problem() -> str | None:
+    """Why no Slurm cluster can run jobs here (None when one answers)."""
+    for tool in ("sbatch", "sinfo", "scontrol", "scancel"):
+        if shutil.which(tool) is None:
+            return (f"no {tool} on PATH: Slurm is not installed (CI installs and starts a "
+                    "one-node cluster with .ci/slurm/install.sh and start.sh)")
+    try:
+        proc = subprocess.run(["sinfo", "-h", "-o", "%a %T"], capture_output=True, text=True,
+                              timeout=20)
+    except subprocess.TimeoutExpired:
+        return "sinfo did not answer within 20 s: no Slurm controller reachable"
+    if proc.returncode != 0:
+        return ("sinfo failed: no Slurm cluster answers (is SLURM_CONF set? start one with "
+                f".ci/slurm/start.sh): {proc.stderr.strip()[:200]}")
+    states = proc.stdout.split()
+    if not any(s in ("idle", "mixed", "allocated", "completing") for s in states):
+        return f"no node of the cluster is up: sinfo says {proc.stdout.strip()!r}"
+    return None
+
+
+@pytest.fixture(scope="session")
+def slurm_cluster() -> None:
+    why = cluster_problem()
+    if why:
+        pytest.skip(why)

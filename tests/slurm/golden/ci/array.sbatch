@@ -1,0 +1,138 @@
+#!/bin/bash
+# swimhpc job template (b) "array": a job array; array job i runs the deterministic shards
+# i, i + 5, i + 2*5, ... (< 5) of the pending tasks
+# (`swimhpc run --shard I/N`). The array has at most [array].max_array_size jobs, so indices
+# stay below the site's MaxArraySize; more shards than that are folded.
+# Rendered by `swimhpc slurm render` from site profile ci. Submit with
+# `swimhpc slurm submit --kind array` (which also queues the merge job after the array).
+#
+# Headers:
+#   --job-name         swimhpc-<campaign>-array
+#   --array=0-LAST     5 array jobs ([array].shards, capped by
+#                      [array].max_array_size; %K = [array].throttle, at most K at once)
+#   --nodes, --ntasks-per-node, --cpus-per-task, --time: [job] of the profile, per array job
+#   --signal=B:USR1@N  N = [chain].signal_lead_s: the runner drains before the walltime; the
+#                      array job then exits 3 (the merge job is dropped) and a later
+#                      submission (any kind) of the campaign finishes the rest
+#   and, only where the profile sets them: --partition, --account, --qos, --constraint,
+#   --mem and the [job].extra_sbatch lines.
+#SBATCH --job-name=swimhpc-quickstart-array
+#SBATCH --array=0-4
+#SBATCH --nodes=1
+#SBATCH --ntasks-per-node=3
+#SBATCH --cpus-per-task=1
+#SBATCH --time=00:05:00
+#SBATCH --signal=B:USR1@60
+#SBATCH --partition=debug
+
+# ---- common prologue (slurm/_prologue.bash, included by every template) --------------------
+set -euo pipefail
+SWIMHPC_PROJECT='/fake/My Project/it'"'"'s "quoted" $HOME `x`'    # the jobs' working folder
+SWIMHPC_CAMPAIGN='/fake/My Project/it'"'"'s "quoted" $HOME `x`/campaigns/quickstart.toml'  # the campaign file
+SWIMHPC_OUTDIR='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start'      # the results folder: tasks/, index/ and, after merge, cube.nc
+SWIMHPC_SCRIPTS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm'    # these rendered scripts (the chain resubmits itself from here)
+SWIMHPC_LOGS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs'          # job logs
+export SWIMHPC_PROJECT SWIMHPC_CAMPAIGN SWIMHPC_OUTDIR SWIMHPC_SCRIPTS SWIMHPC_LOGS
+cd "$SWIMHPC_PROJECT"
+mkdir -p "$SWIMHPC_LOGS"
+
+log() { printf '[%s %s] %s\n' "$(date -u +%FT%TZ)" "${SLURM_JOB_ID:-nojob}" "$*" >&2; }
+
+# environment: modules and the activation line of the site profile ([environment])
+export PATH="$SWIMHPC_PROJECT/.venv/bin:$PATH"
+SWIMHPC=(swimhpc)
+
+# threads per task from the allocation (--cpus-per-task); the kernels must not oversubscribe
+threads=${SLURM_CPUS_PER_TASK:-1}
+export OMP_NUM_THREADS="$threads" NUMBA_NUM_THREADS="$threads"
+export MKL_NUM_THREADS="$threads" OPENBLAS_NUM_THREADS="$threads"
+# numba's on-disk cache ([environment].numba_cache); shared caches race across nodes, so
+# warmup() below fills it once per node (or once, for a shared folder) before the fan-out
+export NUMBA_CACHE_DIR="$SWIMHPC_PROJECT/.numba_cache"
+
+# warmup CAMPAIGN: compile the kernels of every solver the campaign uses, once per node
+warmup() {
+    log "compiling the kernels (NUMBA_CACHE_DIR=$NUMBA_CACHE_DIR)"
+    srun --nodes=1 --ntasks=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup "$SWIMHPC_CAMPAIGN"
+}
+
+# launch CMD...: all tasks of the allocation ([launch].launcher); rank 0 is the master
+launch() {
+    srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"
+}
+
+# Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
+# --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
+# `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between commands, so the runner
+# runs in the background and we wait for it; the trap passes USR1 on (srun forwards it to the
+# ranks) and the runner stops handing out tasks, lets running ones finish and exits 0.
+# A process that has not installed its handler yet would die of USR1, so the signal reaches a
+# runner only once it has run DRAIN_GRACE_S seconds (a signal that came earlier is passed on
+# then): every job therefore dispatches for at least that long.
+DRAIN_GRACE_S=${SWIMHPC_DRAIN_GRACE_S:-10}
+drained=0
+run_pid=
+run_started=0
+pass_usr1() {  # pass_usr1: USR1 to the runner now, or once it is DRAIN_GRACE_S old
+    local pid=$run_pid age=$(( SECONDS - run_started ))
+    if [ "$age" -ge "$DRAIN_GRACE_S" ]; then
+        kill -USR1 "$pid" 2>/dev/null || true
+    else
+        ( sleep "$(( DRAIN_GRACE_S - age ))"; kill -USR1 "$pid" 2>/dev/null || true ) &
+    fi
+}
+on_usr1() {
+    drained=1
+    log "USR1: draining (no new tasks; running tasks finish)"
+    if [ -n "$run_pid" ]; then pass_usr1; fi
+}
+trap on_usr1 USR1
+
+# run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its
+# status; a runner killed by USR1 (status 138: in its start-up or shut-down window) after a
+# drain request counts as drained (results are written atomically: nothing is lost but the
+# tasks it was running)
+run_bg() {
+    local rc
+    "$@" &
+    run_pid=$!
+    run_started=$SECONDS
+    if [ "$drained" -eq 1 ]; then pass_usr1; fi
+    while :; do
+        rc=0
+        wait "$run_pid" || rc=$?
+        if ! kill -0 "$run_pid" 2>/dev/null; then break; fi
+    done
+    run_pid=
+    if [ "$rc" -eq 138 ] && [ "$drained" -eq 1 ]; then
+        log "the runner ended on USR1 (status 138) while draining: counted as drained"
+        rc=0
+    fi
+    return "$rc"
+}
+
+# campaign_complete: `swimhpc status --json` says complete
+campaign_complete() {
+    local json
+    json=$("${SWIMHPC[@]}" status --json "$SWIMHPC_CAMPAIGN") || return 1
+    printf '%s' "$json" | python3 -c 'import json, sys; sys.exit(0 if json.load(sys.stdin).get("complete") is True else 1)'
+}
+# ---- end of the common prologue -------------------------------------------------------------
+
+index=${SLURM_ARRAY_TASK_ID:?array.sbatch runs as a job array (sbatch --array)}
+shards=5
+width=5
+warmup
+rc=0
+for (( shard = index; shard < shards; shard += width )); do
+    log "shard $shard/$shards on $SLURM_NTASKS ranks"
+    run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
+    if [ "$rc" -ne 0 ] || [ "$drained" -eq 1 ]; then break; fi
+done
+log "array job $index done with status $rc (drained: $drained)"
+if [ "$rc" -eq 0 ] && [ "$drained" -eq 1 ]; then
+    # shards left unfinished: exit non-zero so that the merge job (afterok) is dropped
+    log "drained before its shards were done: submit again (any kind) to finish them"
+    exit 3
+fi
+exit "$rc"

@@ -1,0 +1,133 @@
+#!/bin/bash
+# swimhpc job template (a) "single": one allocation runs the whole campaign.
+# Rendered by `swimhpc slurm render` from site profile ci; edit the profile (or
+# slurm/single.sbatch), not the rendered copy. Submit with `swimhpc slurm submit --kind single`
+# (which also queues the merge job) or `sbatch --output=LOGS/%x-%j.out single.sbatch`.
+#
+# Headers:
+#   --job-name         swimhpc-<campaign>-single (`scancel --name=...` cancels it)
+#   --nodes            [job].nodes of the profile
+#   --ntasks-per-node  [job].ntasks_per_node: MPI ranks per node; rank 0 is the master, the
+#                      others are workers (so at least 2 ranks in all)
+#   --cpus-per-task    [job].cpus_per_task: threads of each rank (OMP/NUMBA_NUM_THREADS)
+#   --time             [job].time: the walltime
+#   --signal=B:USR1@N  N = [chain].signal_lead_s: the batch shell gets USR1 N s before the
+#                      walltime and the runner drains (stops handing out tasks, exits 0);
+#                      the job then exits 3 (so the merge job is dropped): submit again
+#                      (or use the chain) to finish the rest
+#   and, only where the profile sets them: --partition, --account, --qos, --constraint,
+#   --mem and the [job].extra_sbatch lines.
+#SBATCH --job-name=swimhpc-quickstart-single
+#SBATCH --nodes=1
+#SBATCH --ntasks-per-node=3
+#SBATCH --cpus-per-task=1
+#SBATCH --time=00:05:00
+#SBATCH --signal=B:USR1@60
+#SBATCH --partition=debug
+
+# ---- common prologue (slurm/_prologue.bash, included by every template) --------------------
+set -euo pipefail
+SWIMHPC_PROJECT='/fake/My Project/it'"'"'s "quoted" $HOME `x`'    # the jobs' working folder
+SWIMHPC_CAMPAIGN='/fake/My Project/it'"'"'s "quoted" $HOME `x`/campaigns/quickstart.toml'  # the campaign file
+SWIMHPC_OUTDIR='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start'      # the results folder: tasks/, index/ and, after merge, cube.nc
+SWIMHPC_SCRIPTS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm'    # these rendered scripts (the chain resubmits itself from here)
+SWIMHPC_LOGS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs'          # job logs
+export SWIMHPC_PROJECT SWIMHPC_CAMPAIGN SWIMHPC_OUTDIR SWIMHPC_SCRIPTS SWIMHPC_LOGS
+cd "$SWIMHPC_PROJECT"
+mkdir -p "$SWIMHPC_LOGS"
+
+log() { printf '[%s %s] %s\n' "$(date -u +%FT%TZ)" "${SLURM_JOB_ID:-nojob}" "$*" >&2; }
+
+# environment: modules and the activation line of the site profile ([environment])
+export PATH="$SWIMHPC_PROJECT/.venv/bin:$PATH"
+SWIMHPC=(swimhpc)
+
+# threads per task from the allocation (--cpus-per-task); the kernels must not oversubscribe
+threads=${SLURM_CPUS_PER_TASK:-1}
+export OMP_NUM_THREADS="$threads" NUMBA_NUM_THREADS="$threads"
+export MKL_NUM_THREADS="$threads" OPENBLAS_NUM_THREADS="$threads"
+# numba's on-disk cache ([environment].numba_cache); shared caches race across nodes, so
+# warmup() below fills it once per node (or once, for a shared folder) before the fan-out
+export NUMBA_CACHE_DIR="$SWIMHPC_PROJECT/.numba_cache"
+
+# warmup CAMPAIGN: compile the kernels of every solver the campaign uses, once per node
+warmup() {
+    log "compiling the kernels (NUMBA_CACHE_DIR=$NUMBA_CACHE_DIR)"
+    srun --nodes=1 --ntasks=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup "$SWIMHPC_CAMPAIGN"
+}
+
+# launch CMD...: all tasks of the allocation ([launch].launcher); rank 0 is the master
+launch() {
+    srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"
+}
+
+# Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
+# --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
+# `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between commands, so the runner
+# runs in the background and we wait for it; the trap passes USR1 on (srun forwards it to the
+# ranks) and the runner stops handing out tasks, lets running ones finish and exits 0.
+# A process that has not installed its handler yet would die of USR1, so the signal reaches a
+# runner only once it has run DRAIN_GRACE_S seconds (a signal that came earlier is passed on
+# then): every job therefore dispatches for at least that long.
+DRAIN_GRACE_S=${SWIMHPC_DRAIN_GRACE_S:-10}
+drained=0
+run_pid=
+run_started=0
+pass_usr1() {  # pass_usr1: USR1 to the runner now, or once it is DRAIN_GRACE_S old
+    local pid=$run_pid age=$(( SECONDS - run_started ))
+    if [ "$age" -ge "$DRAIN_GRACE_S" ]; then
+        kill -USR1 "$pid" 2>/dev/null || true
+    else
+        ( sleep "$(( DRAIN_GRACE_S - age ))"; kill -USR1 "$pid" 2>/dev/null || true ) &
+    fi
+}
+on_usr1() {
+    drained=1
+    log "USR1: draining (no new tasks; running tasks finish)"
+    if [ -n "$run_pid" ]; then pass_usr1; fi
+}
+trap on_usr1 USR1
+
+# run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its
+# status; a runner killed by USR1 (status 138: in its start-up or shut-down window) after a
+# drain request counts as drained (results are written atomically: nothing is lost but the
+# tasks it was running)
+run_bg() {
+    local rc
+    "$@" &
+    run_pid=$!
+    run_started=$SECONDS
+    if [ "$drained" -eq 1 ]; then pass_usr1; fi
+    while :; do
+        rc=0
+        wait "$run_pid" || rc=$?
+        if ! kill -0 "$run_pid" 2>/dev/null; then break; fi
+    done
+    run_pid=
+    if [ "$rc" -eq 138 ] && [ "$drained" -eq 1 ]; then
+        log "the runner ended on USR1 (status 138) while draining: counted as drained"
+        rc=0
+    fi
+    return "$rc"
+}
+
+# campaign_complete: `swimhpc status --json` says complete
+campaign_complete() {
+    local json
+    json=$("${SWIMHPC[@]}" status --json "$SWIMHPC_CAMPAIGN") || return 1
+    printf '%s' "$json" | python3 -c 'import json, sys; sys.exit(0 if json.load(sys.stdin).get("complete") is True else 1)'
+}
+# ---- end of the common prologue -------------------------------------------------------------
+
+warmup
+log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
+rc=0
+run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" || rc=$?
+log "swimhpc run exited with status $rc (drained: $drained)"
+if [ "$rc" -ne 0 ]; then exit "$rc"; fi
+if ! campaign_complete; then
+    # exit non-zero so that the merge job (afterok) is dropped; the ledger is consistent
+    log "the campaign is not complete: submit again (any kind) to resume"
+    exit 3
+fi
+exit 0

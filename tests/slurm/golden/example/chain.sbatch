@@ -1,0 +1,177 @@
+#!/bin/bash
+# swimhpc job template (c) "chain": a self-resubmitting chain of allocations.
+# Each link first queues its successor (`--dependency=afterany:<this job>`, so the successor
+# runs whatever happens to this job: drained, timed out, cancelled, node failure) and points
+# the merge job at it (`scontrol update ... Dependency=afterok:<successor>`); then it runs the
+# campaign until [chain].signal_lead_s before its walltime (USR1 from --signal=B:USR1@N, and
+# `swimhpc run --time-limit` as a backstop), drains and exits 0. A link that finds the campaign
+# complete (`swimhpc status --json`) exits 0 at once, queuing nothing: the chain ends and the
+# merge job runs. At most [chain].max_resubmissions = 30 links follow the
+# first (the counter is this script's first argument); if the last allowed link ends with the
+# campaign incomplete it exits 1, the merge job is dropped, and `swimhpc slurm submit` resumes.
+# Rendered by `swimhpc slurm render` from site profile example; started by
+# `swimhpc slurm submit --kind chain` (or `sbatch --output=LOGS/%x-%j.out chain.sbatch`).
+#
+# Usage: chain.sbatch [LINK [MERGE_JOB_ID]]   (LINK 0 is the first job)
+#
+# Headers:
+#   --job-name         swimhpc-<campaign>-chain, the same for every link:
+#                      `scancel --name=swimhpc-<campaign>-chain` stops the whole chain
+#   --nodes, --ntasks-per-node, --cpus-per-task, --time: [job] of the profile, per link
+#   --signal=B:USR1@N  N = [chain].signal_lead_s: drain N s before the walltime (Slurm checks
+#                      only periodically: the signal may come some 20-30 s late)
+#   and, only where the profile sets them: --partition, --account, --qos, --constraint,
+#   --mem and the [job].extra_sbatch lines.
+#SBATCH --job-name=swimhpc-quickstart-chain
+#SBATCH --nodes=2
+#SBATCH --ntasks-per-node=32
+#SBATCH --cpus-per-task=2
+#SBATCH --time=1-00:00:00
+#SBATCH --signal=B:USR1@600
+#SBATCH --partition=compute
+#SBATCH --account=proj_swim
+#SBATCH --qos=normal
+#SBATCH --constraint=cpu&ib
+#SBATCH --mem=0
+#SBATCH --exclusive
+#SBATCH --mail-type=END,FAIL
+
+# ---- common prologue (slurm/_prologue.bash, included by every template) --------------------
+set -euo pipefail
+SWIMHPC_PROJECT='/fake/My Project/it'"'"'s "quoted" $HOME `x`'    # the jobs' working folder
+SWIMHPC_CAMPAIGN='/fake/My Project/it'"'"'s "quoted" $HOME `x`/campaigns/quickstart.toml'  # the campaign file
+SWIMHPC_OUTDIR='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start'      # the results folder: tasks/, index/ and, after merge, cube.nc
+SWIMHPC_SCRIPTS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm'    # these rendered scripts (the chain resubmits itself from here)
+SWIMHPC_LOGS='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs'          # job logs
+export SWIMHPC_PROJECT SWIMHPC_CAMPAIGN SWIMHPC_OUTDIR SWIMHPC_SCRIPTS SWIMHPC_LOGS
+cd "$SWIMHPC_PROJECT"
+mkdir -p "$SWIMHPC_LOGS"
+
+log() { printf '[%s %s] %s\n' "$(date -u +%FT%TZ)" "${SLURM_JOB_ID:-nojob}" "$*" >&2; }
+
+# environment: modules and the activation line of the site profile ([environment])
+module load gcc/12.2.0
+module load python/3.11.4
+source "$HOME/envs/swimhpc/bin/activate"
+SWIMHPC=(swimhpc)
+
+# threads per task from the allocation (--cpus-per-task); the kernels must not oversubscribe
+threads=${SLURM_CPUS_PER_TASK:-1}
+export OMP_NUM_THREADS="$threads" NUMBA_NUM_THREADS="$threads"
+export MKL_NUM_THREADS="$threads" OPENBLAS_NUM_THREADS="$threads"
+# numba's on-disk cache ([environment].numba_cache); shared caches race across nodes, so
+# warmup() below fills it once per node (or once, for a shared folder) before the fan-out
+export NUMBA_CACHE_DIR="${TMPDIR:-/tmp}/swimhpc-numba-${USER:-$(id -u)}"
+
+# warmup CAMPAIGN: compile the kernels of every solver the campaign uses, once per node
+warmup() {
+    log "compiling the kernels (NUMBA_CACHE_DIR=$NUMBA_CACHE_DIR)"
+    srun --nodes="$SLURM_JOB_NUM_NODES" --ntasks="$SLURM_JOB_NUM_NODES" --ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup "$SWIMHPC_CAMPAIGN"
+}
+
+# launch CMD...: all tasks of the allocation ([launch].launcher); rank 0 is the master
+launch() {
+    srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"
+}
+
+# Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
+# --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
+# `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between commands, so the runner
+# runs in the background and we wait for it; the trap passes USR1 on (srun forwards it to the
+# ranks) and the runner stops handing out tasks, lets running ones finish and exits 0.
+# A process that has not installed its handler yet would die of USR1, so the signal reaches a
+# runner only once it has run DRAIN_GRACE_S seconds (a signal that came earlier is passed on
+# then): every job therefore dispatches for at least that long.
+DRAIN_GRACE_S=${SWIMHPC_DRAIN_GRACE_S:-10}
+drained=0
+run_pid=
+run_started=0
+pass_usr1() {  # pass_usr1: USR1 to the runner now, or once it is DRAIN_GRACE_S old
+    local pid=$run_pid age=$(( SECONDS - run_started ))
+    if [ "$age" -ge "$DRAIN_GRACE_S" ]; then
+        kill -USR1 "$pid" 2>/dev/null || true
+    else
+        ( sleep "$(( DRAIN_GRACE_S - age ))"; kill -USR1 "$pid" 2>/dev/null || true ) &
+    fi
+}
+on_usr1() {
+    drained=1
+    log "USR1: draining (no new tasks; running tasks finish)"
+    if [ -n "$run_pid" ]; then pass_usr1; fi
+}
+trap on_usr1 USR1
+
+# run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its
+# status; a runner killed by USR1 (status 138: in its start-up or shut-down window) after a
+# drain request counts as drained (results are written atomically: nothing is lost but the
+# tasks it was running)
+run_bg() {
+    local rc
+    "$@" &
+    run_pid=$!
+    run_started=$SECONDS
+    if [ "$drained" -eq 1 ]; then pass_usr1; fi
+    while :; do
+        rc=0
+        wait "$run_pid" || rc=$?
+        if ! kill -0 "$run_pid" 2>/dev/null; then break; fi
+    done
+    run_pid=
+    if [ "$rc" -eq 138 ] && [ "$drained" -eq 1 ]; then
+        log "the runner ended on USR1 (status 138) while draining: counted as drained"
+        rc=0
+    fi
+    return "$rc"
+}
+
+# campaign_complete: `swimhpc status --json` says complete
+campaign_complete() {
+    local json
+    json=$("${SWIMHPC[@]}" status --json "$SWIMHPC_CAMPAIGN") || return 1
+    printf '%s' "$json" | python3 -c 'import json, sys; sys.exit(0 if json.load(sys.stdin).get("complete") is True else 1)'
+}
+# ---- end of the common prologue -------------------------------------------------------------
+
+link=${1:-0}
+merge_job=${2:-}
+max_links=30
+case "$link" in ''|*[!0-9]*) log "chain.sbatch: LINK must be a number, got '$link'"; exit 2 ;; esac
+
+if campaign_complete; then
+    log "chain link $link: the campaign is complete; the chain ends here"
+    exit 0
+fi
+
+next=
+if [ "$link" -lt "$max_links" ]; then
+    next=$(sbatch --parsable --dependency="afterany:$SLURM_JOB_ID" --output='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs/%x-%j.out' \
+        "$SWIMHPC_SCRIPTS/chain.sbatch" "$((link + 1))" "$merge_job")
+    next=${next%%;*}
+    log "chain link $link: queued link $((link + 1)) as job $next (afterany:$SLURM_JOB_ID)"
+    if [ -n "$merge_job" ]; then
+        scontrol update JobId="$merge_job" Dependency="afterok:$next"
+        log "merge job $merge_job now waits for job $next (afterok)"
+    fi
+else
+    log "chain link $link is the last one allowed ([chain].max_resubmissions = $max_links)"
+fi
+
+warmup
+# backstop for a late USR1: stop handing out tasks when the signal is due
+remaining=$(( 86400 - 600 - SECONDS ))
+if [ "$remaining" -lt 1 ]; then remaining=1; fi
+log "chain link $link: running on $SLURM_NTASKS ranks (time limit ${remaining} s)"
+rc=0
+run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --time-limit "$remaining" || rc=$?
+log "chain link $link: swimhpc run exited with status $rc (drained: $drained)"
+if [ "$rc" -ne 0 ]; then exit "$rc"; fi
+if campaign_complete; then
+    log "chain link $link: the campaign is complete"
+    exit 0
+fi
+if [ -z "$next" ]; then
+    log "chain link $link: campaign incomplete and no resubmission left; run" \
+        "'swimhpc slurm submit' again to resume"
+    exit 1
+fi
+exit 0

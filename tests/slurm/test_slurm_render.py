@@ -1,0 +1,180 @@
+"""Rendered job scripts: goldens (regenerate with SWIMHPC_UPDATE_GOLDEN=1), bash syntax,
+quoting of awkward paths, array folding, and nothing written on bad input."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import FAKE, GOLDEN, ROOT, SITES  # tests/slurm/conftest.py
+from swimhpc.errors import InputError
+from swimhpc.slurm.profile import load_profile, parse_profile
+from swimhpc.slurm.render import (KINDS, Target, array_geometry, render, template_dir,
+                                  write_scripts)
+
+PROFILES = ("ci", "example", "generic")
+UPDATE = os.environ.get("SWIMHPC_UPDATE_GOLDEN") == "1"
+
+
+def fake_target(shards: int = 5) -> Target:
+    return Target("quickstart", FAKE, FAKE / "campaigns" / "quickstart.toml",
+                  FAKE / "runs" / "quick start", FAKE / "runs" / "quick start" / "slurm", shards)
+
+
+def rendered(profile: str) -> dict[str, str]:
+    return render(load_profile(SITES / f"{profile}.toml"), fake_target())
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_golden(profile):
+    scripts = rendered(profile)
+    folder = GOLDEN / profile
+    if UPDATE:
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, text in scripts.items():
+            (folder / name).write_text(text)
+    for name, text in scripts.items():
+        golden = folder / name
+        assert golden.is_file(), f"{golden} missing: run with SWIMHPC_UPDATE_GOLDEN=1"
+        assert text == golden.read_text(), (
+            f"{name} ({profile}) differs from {golden}; if the change is intended, "
+            "regenerate with SWIMHPC_UPDATE_GOLDEN=1 and review the diff")
+    assert sorted(p.name for p in folder.iterdir()) == sorted(scripts)
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_rendered_scripts_are_bash(tmp_path, profile):
+    for name, text in rendered(profile).items():
+        assert text.startswith("#!/bin/bash\n"), name
+        assert "{{" not in text and "}}" not in text, name
+        f = tmp_path / name
+        f.write_text(text)
+        proc = subprocess.run(["bash", "-n", str(f)], capture_output=True, text=True)
+        assert proc.returncode == 0, f"{profile}/{name}: {proc.stderr}"
+        if shutil.which("shellcheck"):
+            proc = subprocess.run(["shellcheck", "-S", "error", str(f)], capture_output=True,
+                                  text=True)
+            assert proc.returncode == 0, proc.stdout
+
+
+def test_every_path_survives_bash_quoting(tmp_path):
+    """The SWIMHPC_* assignments, run by bash, give back the exact awkward paths."""
+    text = rendered("example")["chain.sbatch"]
+    lines = [ln for ln in text.splitlines() if re.match(r"^SWIMHPC_[A-Z]+=", ln)]
+    assert len(lines) == 5
+    script = "\n".join(lines + ['printf "%s\\n" "$SWIMHPC_PROJECT" "$SWIMHPC_CAMPAIGN" '
+                                '"$SWIMHPC_OUTDIR" "$SWIMHPC_SCRIPTS" "$SWIMHPC_LOGS"'])
+    out = subprocess.run(["bash", "-c", script], capture_output=True, text=True,
+                         env={"HOME": "/nothome", "PATH": os.environ["PATH"]}).stdout
+    t = fake_target()
+    assert out.splitlines() == [str(t.project), str(t.campaign), str(t.outdir),
+                                str(t.scripts), str(t.logs)]
+    # no path on an #SBATCH line (sbatch does not unquote them); the log pattern escapes %
+    assert not [ln for ln in text.splitlines() if ln.startswith("#SBATCH") and "/" in ln]
+
+
+def test_sbatch_headers_follow_the_profile():
+    text = rendered("example")["array.sbatch"]
+    heads = [ln for ln in text.splitlines() if ln.startswith("#SBATCH")]
+    for line in ("#SBATCH --partition=compute", "#SBATCH --account=proj_swim",
+                 "#SBATCH --qos=normal", "#SBATCH --constraint=cpu&ib", "#SBATCH --mem=0",
+                 "#SBATCH --exclusive", "#SBATCH --mail-type=END,FAIL", "#SBATCH --nodes=2",
+                 "#SBATCH --ntasks-per-node=32", "#SBATCH --cpus-per-task=2",
+                 "#SBATCH --time=1-00:00:00", "#SBATCH --signal=B:USR1@600",
+                 "#SBATCH --array=0-4%50"):
+        assert line in heads, line
+    assert "module load gcc/12.2.0" in text and "module load python/3.11.4" in text
+    merge = rendered("example")["merge.sbatch"]
+    assert "#SBATCH --mem=32G" in merge and "#SBATCH --cpus-per-task=4" in merge
+    generic = [ln for ln in rendered("generic")["single.sbatch"].splitlines()
+               if ln.startswith("#SBATCH")]
+    assert not [ln for ln in generic if "--partition" in ln or "--account" in ln]
+
+
+def test_array_folds_shards_over_max_array_size():
+    p = parse_profile({"array": {"max_array_size": 4, "shards": 10}})
+    assert array_geometry(p, 10) == (4, 10)
+    assert array_geometry(p, 3) == (3, 3)
+    text = render(p, fake_target(10), ("array",))["array.sbatch"]
+    assert "#SBATCH --array=0-3\n" in text and "shards=10\n" in text and "width=4\n" in text
+    # the loop of the script visits every shard exactly once over the array indices
+    loop = 'for (( shard = index; shard < shards; shard += width )); do echo "$shard"; done'
+    seen = []
+    for index in range(4):
+        out = subprocess.run(["bash", "-c", f"index={index}; shards=10; width=4; {loop}"],
+                             capture_output=True, text=True).stdout.split()
+        seen += [int(s) for s in out]
+    assert sorted(seen) == list(range(10))
+
+
+def test_launchers_and_caches():
+    srun = render(parse_profile({}), fake_target(), ("single",))["single.sbatch"]
+    assert 'srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"' in srun
+    assert 'export NUMBA_CACHE_DIR="${TMPDIR:-/tmp}/swimhpc-numba-${USER:-$(id -u)}"' in srun
+    assert '--ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup' in srun
+    p = parse_profile({"launch": {"launcher": "mpiexec", "mpiexec": "'/opt/my mpi/mpiexec' -bind-to core"},
+                       "environment": {"numba_cache": "/scratch/it's/cache",
+                                       "swimhpc": "python -m swimhpc.cli"}})
+    mpi = render(p, fake_target(), ("single",))["single.sbatch"]
+    assert "'/opt/my mpi/mpiexec' -bind-to core -n \"$SLURM_NTASKS\" \"$@\"" in mpi
+    assert "export NUMBA_CACHE_DIR='/scratch/it'\"'\"'s/cache'" in mpi
+    assert "srun --nodes=1 --ntasks=1" in mpi  # a shared cache is filled once
+    assert "SWIMHPC=(python -m swimhpc.cli)" in mpi
+    for var in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        assert f'{var}="$threads"' in mpi
+    assert "threads=${SLURM_CPUS_PER_TASK:-1}" in mpi
+
+
+def test_unknown_placeholder_is_an_error(tmp_path):
+    (tmp_path / "single.sbatch").write_text("#!/bin/bash\necho {{nope}}\n")
+    with pytest.raises(InputError, match="unknown placeholder"):
+        render(parse_profile({}), fake_target(), ("single",), folder=tmp_path)
+
+
+def test_write_is_atomic_and_complete(tmp_path):
+    scripts = render(parse_profile({}), fake_target())
+    out = tmp_path / "out"
+    paths = write_scripts(scripts, out)
+    assert sorted(p.name for p in paths) == sorted(f"{k}.sbatch" for k in KINDS)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*scripts, "logs"])  # no temp files
+    assert all(os.access(p, os.X_OK) for p in paths)
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "swimhpc.cli", "slurm", *args],
+                          capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def test_cli_render_all_kinds(tmp_path):
+    out = tmp_path / "my scripts"
+    proc = _cli("render", "--profile", str(SITES / "ci.toml"), "--out", str(out),
+                str(ROOT / "campaigns" / "quickstart.toml"))
+    assert proc.returncode == 0, proc.stderr
+    assert [Path(p).name for p in proc.stdout.split("\n") if p] == [f"{k}.sbatch" for k in KINDS]
+    assert "shards=3\n" in (out / "array.sbatch").read_text()
+    proc = _cli("render", "--kind", "merge", "--profile", str(SITES / "ci.toml"), "--out",
+                str(tmp_path / "m"), str(ROOT / "campaigns" / "quickstart.toml"))
+    assert proc.returncode == 0 and sorted(os.listdir(tmp_path / "m")) == ["logs",
+                                                                          "merge.sbatch"]
+
+
+def test_cli_bad_campaign_exit_2_nothing_written(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[campaign]\nname = 'x'\n")
+    out = tmp_path / "scripts"
+    proc = _cli("render", "--profile", str(SITES / "ci.toml"), "--out", str(out), str(bad))
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ")
+    assert not out.exists()
+
+
+def test_templates_live_in_the_repository():
+    assert template_dir() == ROOT / "slurm"
+    for kind in KINDS:
+        head = (ROOT / "slurm" / f"{kind}.sbatch").read_text().splitlines()
+        assert head[0] == "#!/bin/bash" and any(ln.startswith("#SBATCH --") for ln in head)
