@@ -1,0 +1,245 @@
+"""End to end against a real Slurm (CI: the one-node cluster of .ci/slurm): the quickstart
+campaign through the single job, the job array (with folded shards) and the self-resubmitting
+chain (walltime 1 minute: it must resubmit at least twice), each followed by the merge job;
+the cube is identical to a local run. A USR1 drain and a hard ``scancel`` in the middle of a
+job, each followed by a resubmission, lose nothing. Every wait is bounded.
+
+The campaign and its results live in a folder whose name has spaces and quotes. Tasks are
+slowed down with the test-only fault hook ``SWIMHPC_TEST_FAULTS`` (``sleep``) where a test
+needs jobs that outlive their walltime or an interruption.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, SITES  # tests/slurm/conftest.py
+
+pytestmark = [pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
+
+# 25 of the 546 quickstart tasks (zeta2 = 1) sleep 2 s before they run
+SLOW = json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0}, "fault": "sleep:2"}])
+TERMINAL = ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL", "OUT_OF_MEMORY",
+            "PREEMPTED", "DEADLINE", "BOOT_FAIL")
+AWKWARD = "proj with spaces/it's \"quoted\""
+
+
+def swimhpc(*args: str, env: dict | None = None, timeout: float = 300
+            ) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, "-m", "swimhpc.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
+    assert proc.returncode == 0, f"swimhpc {' '.join(args)}: {proc.stderr[-3000:]}"
+    return proc
+
+
+def copy_quickstart(folder: Path) -> Path:
+    folder.mkdir(parents=True)
+    shutil.copytree(ROOT / "campaigns" / "scenes", folder / "scenes")
+    text = (ROOT / "campaigns" / "quickstart.toml").read_text()
+    new = re.sub(r'(?m)^dir = ".*"$', 'dir = "runs/quickstart"', text)
+    assert new != text
+    (folder / "quickstart.toml").write_text(new)
+    return folder / "quickstart.toml"
+
+
+def profile(tmp: Path, **changes: str) -> Path:
+    """ci.toml with some `key = value` lines replaced (the first occurrence of each)."""
+    text = (SITES / "ci.toml").read_text()
+    for key, value in changes.items():
+        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
+        assert n == 1, key
+    path = tmp / "site.toml"
+    path.write_text(text)
+    return path
+
+
+def submit(prof: Path, campaign: Path, kind: str, env: dict | None = None
+           ) -> dict[str, str]:
+    out = swimhpc("slurm", "submit", "--profile", str(prof), "--project", str(ROOT), "--kind",
+                  kind, str(campaign), env=env).stdout
+    jobs = dict(line.split("\t") for line in out.splitlines())
+    assert set(jobs) == {kind, "merge"}, out
+    return jobs
+
+
+def job_field(job: str, name: str) -> str:
+    proc = subprocess.run(["scontrol", "show", "job", "-o", job], capture_output=True,
+                          text=True, timeout=20)
+    m = re.search(rf"(?:^| ){name}=(\S*)", proc.stdout)
+    return m.group(1) if m else ""
+
+
+def logs_of(outdir: Path) -> str:
+    out = []
+    for f in sorted((outdir / "slurm" / "logs").glob("*.out")):
+        out.append(f"---- {f.name}\n{f.read_text()[-4000:]}")
+    return "\n".join(out)
+
+
+def wait_jobs(jobs, outdir: Path, timeout: float) -> dict[str, str]:
+    """Wait (bounded) until every job has ended; returns {job: state}. On timeout cancels
+    them and fails with the logs."""
+    end = time.monotonic() + timeout
+    states: dict[str, str] = {}
+    while True:
+        states = {j: job_field(j, "JobState") for j in jobs}
+        if all(s in TERMINAL for s in states.values()):
+            return states
+        if time.monotonic() > end:
+            subprocess.run(["scancel", *jobs], timeout=20)
+            pytest.fail(f"jobs {states} still not done after {timeout} s\n{logs_of(outdir)}")
+        time.sleep(1)
+
+
+def wait_results(outdir: Path, count: int, job: str, timeout: float = 120) -> int:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        n = len(list((outdir / "tasks").glob("*.nc"))) if (outdir / "tasks").is_dir() else 0
+        if n >= count:
+            return n
+        if job_field(job, "JobState") in TERMINAL:
+            pytest.fail(f"job {job} ended with only {n} results\n{logs_of(outdir)}")
+        time.sleep(0.5)
+    subprocess.run(["scancel", job], timeout=20)
+    pytest.fail(f"fewer than {count} results after {timeout} s\n{logs_of(outdir)}")
+
+
+def status(campaign: Path) -> dict:
+    return json.loads(swimhpc("status", "--json", str(campaign)).stdout)
+
+
+def snapshot(outdir: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_mtime_ns, p.stat().st_size)
+            for p in (outdir / "tasks").glob("*.nc")}
+
+
+def assert_same_cube(cube: Path, reference: Path) -> None:
+    import xarray as xr
+
+    with xr.open_dataset(cube) as a, xr.open_dataset(reference) as b:
+        assert set(a.data_vars) == set(b.data_vars)
+        for name in a.data_vars:
+            if name != "runtime":  # wall-clock seconds differ from run to run
+                assert a[name].identical(b[name]), name
+        assert set(a.coords) == set(b.coords)
+        for name in a.coords:
+            assert a[name].identical(b[name]), name
+        assert a["v_n"].notnull().all() and (a["status"] == "ok").all()
+        assert int(a.attrs["complete"]) == 1 == int(b.attrs["complete"])
+        assert json.loads(a.attrs["task_counts"]) == json.loads(b.attrs["task_counts"])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The quickstart cube of a local run (no Slurm)."""
+    campaign = copy_quickstart(tmp_path_factory.mktemp("local") / "ref")
+    swimhpc("run", "--workers", "2", "--quiet", str(campaign), timeout=600)
+    cube = Path(swimhpc("merge", str(campaign)).stdout.strip().splitlines()[-1])
+    assert cube.is_file()
+    return cube
+
+
+def finish(jobs: dict[str, str], campaign: Path, outdir: Path, reference: Path,
+           timeout: float) -> dict[str, str]:
+    states = wait_jobs(list(jobs.values()), outdir, timeout)
+    assert states[jobs["merge"]] == "COMPLETED", f"{states}\n{logs_of(outdir)}"
+    st = status(campaign)
+    assert st["complete"] and st["corrupt_results"] == 0, st
+    assert_same_cube(outdir / "cube.nc", reference)
+    assert list((outdir / "plots").glob("*.png")), logs_of(outdir)
+    return states
+
+
+def test_single_job(tmp_path, reference):
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    jobs = submit(profile(tmp_path), campaign, "single")
+    states = finish(jobs, campaign, outdir, reference, 300)
+    assert states[jobs["single"]] == "COMPLETED"
+    log = logs_of(outdir)
+    assert "compiling the kernels" in log and "warmup " in log and "on 3 ranks" in log
+
+
+def test_job_array_with_folded_shards(tmp_path, reference):
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    # 3 shards over an array of at most 2 jobs: array job 0 runs shards 0 and 2
+    jobs = submit(profile(tmp_path, max_array_size="2"), campaign, "array")
+    assert (outdir / "slurm" / "array.sbatch").read_text().count("#SBATCH --array=0-1\n") == 1
+    finish(jobs, campaign, outdir, reference, 300)
+    assert job_field(jobs["array"], "JobState") == "COMPLETED"
+    logs = sorted((outdir / "slurm" / "logs").glob("swimhpc-quickstart-array-*.out"))
+    assert len(logs) == 2, logs_of(outdir)
+    text = {f.name: f.read_text() for f in logs}
+    first = next(t for n, t in text.items() if n.endswith("_0.out"))
+    assert "shard 0/3" in first and "shard 2/3" in first
+    assert "shard 1/3" in next(t for n, t in text.items() if n.endswith("_1.out"))
+
+
+def test_chain_resubmits_until_complete(tmp_path, reference):
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-15 s of the ~40 s
+    prof = profile(tmp_path, time='"1"', signal_lead_s="45", max_resubmissions="8")
+    jobs = submit(prof, campaign, "chain", env={"SWIMHPC_TEST_FAULTS": SLOW})
+    finish(jobs, campaign, outdir, reference, 420)
+    logs = sorted((outdir / "slurm" / "logs").glob("swimhpc-quickstart-chain-*.out"))
+    worked = [f for f in logs if "swimhpc run exited" in f.read_text()]
+    assert len(worked) >= 3, f"the chain resubmitted fewer than twice\n{logs_of(outdir)}"
+    text = logs_of(outdir)
+    assert "chain link 2: queued link 3" in text or "chain link 2: running" in text
+    assert "the chain ends here" in text or "chain link" in text and "is complete" in text
+    for f in logs:  # every link ended on its own (drained or done), none hit the walltime
+        job = re.search(r"-(\d+)\.out$", f.name).group(1)
+        assert job_field(job, "JobState") == "COMPLETED", f"{f.name}\n{text}"
+
+
+def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    prof = profile(tmp_path)
+    slow = {"SWIMHPC_TEST_FAULTS": SLOW, "SWIMHPC_DRAIN_GRACE_S": "3"}
+
+    # 1. USR1 to the batch shell (what --signal=B:USR1@N does): the runner drains, exits 0,
+    #    the job exits 3 (incomplete), and the merge job is dropped
+    jobs = submit(prof, campaign, "single", env=slow)
+    wait_results(outdir, 30, jobs["single"])
+    subprocess.run(["scancel", "--batch", "--signal=USR1", jobs["single"]], check=True,
+                   timeout=20)
+    states = wait_jobs(list(jobs.values()), outdir, 120)
+    log = logs_of(outdir)
+    assert job_field(jobs["single"], "ExitCode") == "3:0", log
+    assert "USR1: draining" in log and "signal SIGUSR1" in log, log
+    assert states[jobs["merge"]] != "COMPLETED" and not (outdir / "cube.nc").exists()
+    st = status(campaign)
+    assert not st["complete"] and st["corrupt_results"] == 0, st
+    drained = snapshot(outdir)
+    assert 30 <= len(drained) < 546
+
+    # 2. a hard scancel in the middle of a job
+    jobs = submit(prof, campaign, "single", env=slow)
+    wait_results(outdir, len(drained) + 40, jobs["single"])
+    subprocess.run(["scancel", jobs["single"]], check=True, timeout=20)
+    states = wait_jobs(list(jobs.values()), outdir, 120)
+    assert states[jobs["single"]] == "CANCELLED" and states[jobs["merge"]] != "COMPLETED"
+    cancelled = snapshot(outdir)
+    assert all(cancelled[k] == v for k, v in drained.items())  # nothing redone or lost
+    st = status(campaign)
+    assert not st["complete"] and st["corrupt_results"] == 0, st
+
+    # 3. resubmission: finishes the rest only, the cube equals the local run's
+    jobs = submit(prof, campaign, "single")
+    finish(jobs, campaign, outdir, reference, 300)
+    final = snapshot(outdir)
+    assert all(final[k] == v for k, v in cancelled.items())
+    assert len(final) == 546
+    assert f"already done {len(cancelled)}" in logs_of(outdir)
