@@ -27,38 +27,64 @@ def n_steps(scene) -> int:
                          / scene.numerics["dt"] - 1e-9))
 
 
+def history_on(scene) -> bool:
+    return bool(scene.effects["basset"]) or scene.effects["hydrodynamics"] == "dynamic-oseen"
+
+
+def steps_per_period(scene) -> int:
+    return max(1, int(round(scene.shaking["period"] / scene.numerics["dt"])))
+
+
+def window_steps(scene) -> int:
+    """Completed intervals kept exactly by the 'window' scheme."""
+    return max(1, int(math.ceil(scene.numerics["history_window"] * scene.shaking["period"]
+                                / scene.numerics["dt"])))
+
+
 def history_length(scene) -> int:
-    """Number of past samples a history scheme keeps (full: every step of the run)."""
+    """Length of the ``*_history`` buffers: full, every step of the run; window, the window,
+    the period of the tail mean and a margin; exponential, the number of accumulators."""
     num = scene.numerics
     if num["history"] == "full":
         return n_steps(scene) + 1
     if num["history"] == "window":
-        return int(math.ceil(num["history_window"] * scene.shaking["period"] / num["dt"])) + 1
+        return min(n_steps(scene) + 1, window_steps(scene) + steps_per_period(scene) + 4)
     return num["history_terms"]
 
 
-def _history_buffers(prefix: str, per_bead: int = 3):
+def _history_buffers(prefix: str):
+    """The signal (slip w for Basset, F^(1) for dynamic Oseen): its samples (full, window) or
+    the Markovian accumulators S_k plus the two newest samples (exponential)."""
     def buffers(scene, value):
         n = n_beads(scene)
         scheme = scene.numerics["history"]
-        out = [Buffer(f"{prefix}_history", (history_length(scene), n, per_bead),
-                      doc=f"{prefix} history ({scheme})")]
-        if scheme == "window":
-            out.append(Buffer(f"{prefix}_tail", (n, per_bead), doc="tail model state"))
+        out = [Buffer(f"{prefix}_history", (history_length(scene), n, 3),
+                      doc=f"{prefix} {'accumulators' if scheme == 'exponential' else 'samples'}"
+                      f" ({scheme})")]
+        if scheme == "exponential":
+            out.append(Buffer(f"{prefix}_samples", (2, n, 3), doc="two newest samples"))
         return tuple(out)
     return buffers
 
 
 def _hydro_buffers(scene, value):
     n = n_beads(scene)
-    out = [Buffer("hydro_matrix", (3 * n, 3 * n), doc="coupling of the implicit solve")]
+    out = [Buffer("hydro_matrix", (3 * n, 3 * n), doc="coupling M_ij of the implicit solve"),
+           Buffer("hydro_system", (3 * n, 3 * n), doc="matrix of the linear solve"),
+           Buffer("disturbance", (n, 3), doc="history part of the disturbance flow")]
     if value == "dynamic-oseen":
         out += list(_history_buffers("oseen")(scene, value))
-        if scene.model["oseen_separation"] != "current" and scene.numerics["history"] != \
-                "exponential":
+        if scene.model["oseen_separation"] != "current":
             out.append(Buffer("position_history", (history_length(scene), n, 3),
                               doc="past positions for the retarded separation"))
     return tuple(out)
+
+
+def _basset_buffers(scene, value):
+    n = n_beads(scene)
+    return _history_buffers("basset")(scene, value) + (
+        Buffer("basset_integral", (n, 3), doc="history integral I_i"),
+        Buffer("initial_slip", (n, 3), doc="slip w_i(0)"))
 
 
 def _hydro_cost(scene, value):
@@ -85,7 +111,7 @@ EFFECTS = (
            "term dropped"),
     Effect("stokes_drag", "-zeta_b (v_i - u_i)", "eq. (fd1)", "term dropped"),
     Effect("basset", "Basset history force -6 pi eta a^2 int d(v-u)/dtau / sqrt(pi nu (t-tau))",
-           "eq. (fd1)", "no history kept", buffers=_history_buffers("basset"),
+           "eq. (fd1)", "no history kept", buffers=_basset_buffers,
            cost=_basset_cost, parameters=("numerics.history",)),
     Effect("hydrodynamics", "flow disturbance of the other beads, from -F_j^(1)",
            "eq. (ui), appendix A", "u_i = u0(t)", choices=("none", "oseen", "rpy",
@@ -124,7 +150,7 @@ SECTIONS = {
               choices=HISTORY_SCHEMES),
         Field("history_window", float, "window length in periods (scheme 'window')", 1.0,
               positive=True),
-        Field("history_terms", int, "number of exponentials (scheme 'exponential')", 12,
+        Field("history_terms", int, "number of exponentials (scheme 'exponential')", 24,
               positive=True),
         Field("max_stretch", float, "stability check: spring length / b above this is "
               "reported unstable", 3.0, positive=True),
@@ -150,6 +176,11 @@ def _check(scene) -> None:
     if num["transient_periods"] >= num["periods"]:
         raise SceneError("numerics.transient_periods", f"must be < numerics.periods "
                          f"({num['periods']}) so that whole periods remain for the v_n fit")
+    if (num["history"] == "exponential" and eff["hydrodynamics"] == "dynamic-oseen"
+            and scene.model["oseen_separation"] != "current"):
+        raise SceneError("model.oseen_separation", "the exponential (Markovian) history of "
+                         "the dynamic Oseen tensor needs the current separation; use "
+                         "numerics.history = 'full' or 'window' for the retarded variants")
     if num["dt"] > 0.5 * scene.shaking["period"]:
         raise SceneError("numerics.dt", "must resolve the shaking: dt <= T/2")
 
@@ -157,8 +188,13 @@ def _check(scene) -> None:
 def _base_buffers(scene):
     n = n_beads(scene)
     stages = INTEGRATORS[scene.numerics["integrator"]]
-    return (Buffer("positions", (n, 3)), Buffer("velocities", (n, 3)),
-            Buffer("forces", (n, 3)), Buffer("stages", (stages, n, 6)))
+    out = (Buffer("positions", (n, 3)), Buffer("velocities", (n, 3)),
+           Buffer("forces", (n, 3)), Buffer("stages", (stages, n, 6)),
+           Buffer("rhs", (3 * n,)))
+    if scene.numerics["history"] == "window" and history_on(scene):
+        out += (Buffer("tail_mean", (3, n, 3), doc="count, summed slip and force of the "
+                       "period before the window"),)
+    return out
 
 
 BEADS = SolverSpec(
@@ -167,10 +203,10 @@ BEADS = SolverSpec(
     shapes=BEAD_SHAPES,
     effects=EFFECTS,
     sections=SECTIONS,
-    series=("y_c", "zeta_tot", "area", "positions", "kinetic_energy"),
+    series=("y_c", "zeta_tot", "area", "positions", "kinetic_energy", "v"),
     runner="swimhpc.beads.run:run",
     check=_check,
     base_buffers=_base_buffers,
     steps=n_steps,
-    implemented=False,
+    implemented=True,
 )

@@ -1,0 +1,605 @@
+"""Numba kernels of the bead model, one per *structure* (which effects are on).
+
+:func:`build` is an ``lru_cache`` factory (after PyMPDATA's stepper): it takes a
+:class:`Structure` -- booleans and small integers that say which terms exist -- and returns a
+jitted ``run`` function. The flags are closure constants, so a term that is off is removed by
+the compiler; every physical number arrives as an argument (``par``, the per-bead arrays and
+the fitted history coefficients), so a parameter sweep never recompiles.
+
+Equations per bead i (section 2.2 and appendix A of the paper), slip w_i = v_i - u_i:
+
+    m_i dv_i/dt = F_i^(0) + F_i^(1) + F_i^(P)                                   (eq. newton)
+    F_i^(0) = m_f du0/dt                                                          (eq. fd0)
+    F_i^(1) = -(m_f/2) (dv_i/dt - du0/dt) - zeta w_i - c_B [2 sqrt(h) (dv_i/dt - du0/dt)
+              + int_0^{t-h} w_i'(tau) / sqrt(t - tau) dtau (+ w_i(0)/sqrt(t))]      (eq. fd1)
+    u_i = u0 + d_i,  d_i = -sum_{j != i} M_ij F_j^(1) - (history part)           (eq. ui)
+
+with c_B = 6 pi eta a^2 / sqrt(pi nu), M_ij the steady Oseen or RPY tensor, or for the dynamic
+Oseen tensor (1/rho_f) int_0^h H(r_ij, s) ds (newest interval, implicit) plus the convolution
+over older lags (module :mod:`swimhpc.beads.history`). The instantaneous (implicitly solved)
+part of the disturbance is quasi-steady: its acceleration is neglected in F^(0), the added
+mass and the Basset term (du_i/dt ~ du0/dt, and the Basset memory integrates the slip
+v_i - u0 - d_i^hist). The Stokes drag uses the full slip v_i - u_i. Letting the Basset memory
+see the instantaneous part makes an algebraic loop of gain ~ c_B/(zeta sqrt(h)) that is
+unstable under steady Oseen and RPY. Eliminating dv_i/dt with eq. (newton) gives
+one linear system per stage for the forces G_i = F_i^(1):
+
+    (1 + (mu + kappa)/m_i) G_i + zeta sum_j M_ij G_j
+        = -(mu + kappa) ((F0_i + FP_i)/m_i - du0/dt) - zeta (v_i - u0 - d_i^hist) - c_B I_i,
+
+mu = m_f/2 (added mass), kappa = 2 c_B sqrt(h): added mass and the newest Basset interval are
+implicit, so light beads (rho_p/rho_f -> 0.05) stay stable.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from swimhpc.beads import terms
+from swimhpc.physics import dynamic_oseen, oseen_tensor, shaking
+
+# indices into the parameter vector ``par``
+(DT, U, OMEGA, EPS, G, ZETA, CB, RHO_F, NU, ETA, RADIUS, SPRING_C, BOND, KAPPA, SLIP_JUMP,
+ MIN_DIST, MAX_LEN, M_F, ENERGY_TOL, WINDOW, PERIOD_STEPS, R_LN0, R_DLN, T0, NPAR) = range(25)
+
+HYDRO = {"none": 0, "oseen": 1, "rpy": 2, "dynamic-oseen": 3}
+SCHEMES = {"full": 0, "window": 1, "exponential": 2}
+SEPARATIONS = {"current": 0, "retarded": 1, "retarded-comoving": 2}
+#: status codes of a run, and the check each names
+CHECKS = ("ok", "nan", "overlap", "stretch", "mobility", "energy")
+
+
+class Structure(NamedTuple):
+    """The compile key: which terms exist. No physical numbers here."""
+
+    hydro: int
+    basset: bool
+    scheme: int
+    separation: int
+    springs: bool
+    bending: bool
+    gravity: bool
+    fluid_acceleration: bool
+    added_mass: bool
+    stokes_drag: bool
+
+
+@numba.njit(cache=True)
+def solve_in_place(A, b):
+    """Gaussian elimination with partial pivoting; b is overwritten by the solution."""
+    n = b.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        if p != k:
+            for j in range(n):
+                tmp = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = tmp
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+        piv = A[k, k]
+        for i in range(k + 1, n):
+            f = A[i, k] / piv
+            if f != 0.0:
+                for j in range(k, n):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+    for k in range(n - 1, -1, -1):
+        s = b[k]
+        for j in range(k + 1, n):
+            s -= A[k, j] * b[j]
+        b[k] = s / A[k, k]
+
+
+@numba.njit(cache=True)
+def is_positive_definite(A) -> bool:
+    """Cholesky test of a symmetric matrix (A is overwritten)."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if s <= 0.0:
+            return False
+        d = math.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= A[i, k] * A[j, k]
+            A[i, j] = t / d
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def liquid_displacement(t, amplitude, omega, eps):
+    """int_0^t u0 (eq. flow): the frame co-moving with the shaken liquid."""
+    return amplitude * ((1.0 - math.cos(omega * t)) / omega
+                        + eps * math.sin(2.0 * omega * t) / (2.0 * omega))
+
+
+@numba.njit(cache=True, inline="always")
+def _sqrt_gap(a, b):
+    """sqrt(a) - sqrt(b) without cancellation (a >= b >= 0)."""
+    return (a - b) / (math.sqrt(a) + math.sqrt(b))
+
+
+@numba.njit(cache=True, inline="always")
+def _add_tensor_block(M, i, j, a, c, rx, ry, rz, scale):
+    """M[3i:3i+3, 3j:3j+3] += scale (a 1 + c r_hat r_hat)."""
+    rh = (rx, ry, rz)
+    for p in range(3):
+        for q in range(3):
+            v = c * rh[p] * rh[q]
+            if p == q:
+                v += a
+            M[3 * i + p, 3 * j + q] += scale * v
+
+
+@lru_cache(maxsize=None)
+def build(st: Structure):
+    """Return the jitted ``run`` for one structure (cached per structure)."""
+    HYD = st.hydro
+    HI = HYD != 0
+    DYN = HYD == 3
+    BASSET = st.basset
+    SCHEME = st.scheme
+    SEP = st.separation
+    SPRINGS, BENDING, GRAVITY = st.springs, st.bending, st.gravity
+    FLUID_ACC, ADDED, DRAG = st.fluid_acceleration, st.added_mass, st.stokes_drag
+    HIST = BASSET or DYN
+    FULL, WINDOWED, EXPO = SCHEME == 0, SCHEME == 1, SCHEME == 2
+
+    @numba.njit
+    def potential_forces(pos, mass, pairs, par, out):
+        out[:] = 0.0
+        e = 0.0
+        if GRAVITY:
+            e += terms.weight(pos, mass, par[M_F], par[G], out)
+        if SPRINGS:
+            e += terms.spring(pos, pairs, par[SPRING_C], par[BOND], out)
+        if BENDING:
+            e += terms.bending(pos, par[KAPPA], out)
+        return e
+
+    @numba.njit
+    def slot(m, length):
+        return m % length
+
+    @numba.njit
+    def basset_history(n, tau, first, par, whist, w0, bS, blam, bcoef, tail, out):
+        """I_i = int_0^{t-h} w' / sqrt(t - tau) (+ jump), t = t_n + tau.
+
+        On the first stage the accumulators hold S(t_{n-1}); on later stages push_history has
+        advanced them to S(t_n), and Z = e^{-lam tau} S(t_n) + g (e^{-lam h} - e^{-lam tau})/lam
+        is the same integral."""
+        h = par[DT]
+        t = n * h + tau
+        out[:] = 0.0
+        nb = out.shape[0]
+        L = whist.shape[0]
+        if n >= 1:
+            if EXPO:
+                for k in range(blam.shape[0]):
+                    lam = blam[k]
+                    if first:
+                        e1 = math.exp(-lam * h)
+                        for i in range(nb):
+                            for d in range(3):
+                                out[i, d] += bcoef[k] * e1 * bS[k, i, d]
+                    else:
+                        e1 = math.exp(-lam * tau)
+                        part = (math.exp(-lam * h) - e1) / lam
+                        for i in range(nb):
+                            for d in range(3):
+                                gl = (whist[slot(n, L), i, d] - whist[slot(n - 1, L), i, d]) / h
+                                out[i, d] += bcoef[k] * (e1 * bS[k, i, d] + gl * part)
+            elif not first:
+                wpart = 2.0 * _sqrt_gap(h + tau, h) / h
+                for i in range(nb):
+                    for d in range(3):
+                        out[i, d] += (whist[slot(n, L), i, d] - whist[slot(n - 1, L), i, d]) * wpart
+            if not EXPO:
+                    m0 = 0
+                    if WINDOWED:
+                        m0 = max(0, n - 1 - int(par[WINDOW]))
+                    for m in range(m0, n - 1):
+                        wgt = 2.0 * _sqrt_gap((n - m) * h + tau, (n - m - 1) * h + tau) / h
+                        a = whist[slot(m + 1, L)]
+                        b = whist[slot(m, L)]
+                        for i in range(nb):
+                            for d in range(3):
+                                out[i, d] += wgt * (a[i, d] - b[i, d])
+                    if WINDOWED and m0 > 0:
+                        # tail [0, t_m0] by parts with the mean slip wbar of the period before t_m0
+                        cnt = tail[0, 0, 0]
+                        sc = 1.0 / math.sqrt(t - m0 * h)
+                        st_ = 1.0 / math.sqrt(t)
+                        wc = whist[slot(m0, L)]
+                        for i in range(nb):
+                            for d in range(3):
+                                wbar = tail[1, i, d] / cnt
+                                out[i, d] += (wc[i, d] - wbar) * sc + (wbar - w0[i, d]) * st_
+        if par[SLIP_JUMP] != 0.0:
+            jump = 2.0 / math.sqrt(h) if n == 0 else 1.0 / math.sqrt(t)
+            for i in range(nb):
+                for d in range(3):
+                    out[i, d] += w0[i, d] * jump
+
+    @numba.njit
+    def interval_weight(rx, ry, rz, sa, sb, nu, gx, gy, gz, scale, out_i):
+        """out_i += scale int_{sa}^{sb} H(r, s) ds . g."""
+        r = math.sqrt(rx * rx + ry * ry + rz * rz)
+        pa, qa = dynamic_oseen.integral(r, sa, nu)
+        pb, qb = dynamic_oseen.integral(r, sb, nu)
+        P = pb - pa
+        Q = qb - qa
+        proj = (rx * gx + ry * gy + rz * gz) / (r * r)
+        out_i[0] += scale * (P * gx - Q * proj * rx)
+        out_i[1] += scale * (P * gy - Q * proj * ry)
+        out_i[2] += scale * (P * gz - Q * proj * rz)
+
+    @numba.njit
+    def oseen_history(n, tau, first, par, pos, ghist, phist, oS, olam, cp, cq, tail, out):
+        """d_i^hist = -(1/rho_f) sum_j int_0^{t-h} H(r_ij, t - t') G_j(t') dt'."""
+        h = par[DT]
+        nu = par[NU]
+        t = par[T0] + n * h + tau
+        scale = -1.0 / par[RHO_F]
+        out[:] = 0.0
+        nb = pos.shape[0]
+        L = ghist.shape[0]
+        if n < 1:
+            return
+        sn = slot(n, L)
+        sm = slot(n - 1, L)
+        if EXPO:
+            for i in range(nb):
+                for j in range(nb):
+                    if i == j:
+                        continue
+                    rx = pos[i, 0] - pos[j, 0]
+                    ry = pos[i, 1] - pos[j, 1]
+                    rz = pos[i, 2] - pos[j, 2]
+                    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+                    x = (math.log(r) - par[R_LN0]) / par[R_DLN]
+                    ix = min(max(int(x), 0), cp.shape[0] - 2)
+                    fr = min(max(x - ix, 0.0), 1.0)
+                    zx = 0.0
+                    zy = 0.0
+                    zz = 0.0
+                    px = 0.0
+                    py = 0.0
+                    pz = 0.0
+                    for k in range(olam.shape[0]):
+                        lam = olam[k]
+                        if first:
+                            e1 = math.exp(-lam * h)
+                            gx = e1 * oS[k, j, 0]
+                            gy = e1 * oS[k, j, 1]
+                            gz = e1 * oS[k, j, 2]
+                        else:
+                            e1 = math.exp(-lam * tau)
+                            part = 0.5 * (math.exp(-lam * h) - e1) / lam
+                            gx = e1 * oS[k, j, 0] + (ghist[sn, j, 0] + ghist[sm, j, 0]) * part
+                            gy = e1 * oS[k, j, 1] + (ghist[sn, j, 1] + ghist[sm, j, 1]) * part
+                            gz = e1 * oS[k, j, 2] + (ghist[sn, j, 2] + ghist[sm, j, 2]) * part
+                        cpk = (1.0 - fr) * cp[ix, k] + fr * cp[ix + 1, k]
+                        cqk = (1.0 - fr) * cq[ix, k] + fr * cq[ix + 1, k]
+                        zx += cpk * gx
+                        zy += cpk * gy
+                        zz += cpk * gz
+                        proj = cqk * (rx * gx + ry * gy + rz * gz) / (r * r)
+                        px += proj * rx
+                        py += proj * ry
+                        pz += proj * rz
+                    out[i, 0] += scale * (zx - px)
+                    out[i, 1] += scale * (zy - py)
+                    out[i, 2] += scale * (zz - pz)
+            return
+        m0 = 0
+        if WINDOWED:
+            m0 = max(0, n - 1 - int(par[WINDOW]))
+        for i in range(nb):
+            for j in range(nb):
+                if i == j:
+                    continue
+                for m in range(m0, n - 1 if first else n):
+                    s1 = slot(m, L)
+                    s2 = slot(m + 1, L)
+                    if m == n - 1:
+                        sa = h
+                        sb = h + tau
+                    else:
+                        sa = (n - m - 1) * h + tau
+                        sb = (n - m) * h + tau
+                    if SEP == 0:
+                        rx = pos[i, 0] - pos[j, 0]
+                        ry = pos[i, 1] - pos[j, 1]
+                        rz = pos[i, 2] - pos[j, 2]
+                    else:
+                        rx = pos[i, 0] - 0.5 * (phist[s1, j, 0] + phist[s2, j, 0])
+                        ry = pos[i, 1] - 0.5 * (phist[s1, j, 1] + phist[s2, j, 1])
+                        rz = pos[i, 2] - 0.5 * (phist[s1, j, 2] + phist[s2, j, 2])
+                        if SEP == 2:
+                            tm = par[T0] + (m + 0.5) * h
+                            ry -= (liquid_displacement(t, par[U], par[OMEGA], par[EPS])
+                                   - liquid_displacement(tm, par[U], par[OMEGA], par[EPS]))
+                    interval_weight(rx, ry, rz, sa, sb, nu,
+                                    0.5 * (ghist[s1, j, 0] + ghist[s2, j, 0]),
+                                    0.5 * (ghist[s1, j, 1] + ghist[s2, j, 1]),
+                                    0.5 * (ghist[s1, j, 2] + ghist[s2, j, 2]), scale, out[i])
+                if WINDOWED and m0 > 0:
+                    cnt = tail[0, 0, 0]
+                    rx = pos[i, 0] - pos[j, 0]
+                    ry = pos[i, 1] - pos[j, 1]
+                    rz = pos[i, 2] - pos[j, 2]
+                    interval_weight(rx, ry, rz, t - m0 * h, t, nu, tail[2, j, 0] / cnt,
+                                    tail[2, j, 1] / cnt, tail[2, j, 2] / cnt, scale, out[i])
+
+    @numba.njit
+    def coupling(pos, par, M):
+        """M_ij: the part of the disturbance that is solved for implicitly (j != i)."""
+        nb = pos.shape[0]
+        M[:] = 0.0
+        h = par[DT]
+        for i in range(nb):
+            for j in range(nb):
+                if i == j:
+                    continue
+                rx = pos[i, 0] - pos[j, 0]
+                ry = pos[i, 1] - pos[j, 1]
+                rz = pos[i, 2] - pos[j, 2]
+                r = math.sqrt(rx * rx + ry * ry + rz * rz)
+                if HYD == 1:
+                    a, c = oseen_tensor.oseen(r, par[ETA])
+                elif HYD == 2:
+                    a, c = oseen_tensor.rpy(r, par[ETA], par[RADIUS])
+                else:
+                    P, Q = dynamic_oseen.integral(r, h, par[NU])
+                    a = P / par[RHO_F]
+                    c = -Q / par[RHO_F]
+                _add_tensor_block(M, i, j, a, c, rx / r, ry / r, rz / r, 1.0)
+
+    @numba.njit
+    def evaluate(n, tau, first, pos, vel, mass, pairs, par, hist, fits, work, acc, G, w):
+        """Accelerations, forces F^(1) and slips at t = t_n + tau."""
+        whist, ghist, phist, w0, bS, oS, tail = hist
+        blam, bcoef, olam, cp, cq = fits
+        FP, Ib, dh, M, M2, rhs = work
+        h = par[DT]
+        t = par[T0] + n * h + tau
+        u0 = shaking.velocity(t, par[U], par[OMEGA], par[EPS])
+        du0 = shaking.acceleration(t, par[U], par[OMEGA], par[EPS])
+        potential_forces(pos, mass, pairs, par, FP)
+        mu = 0.5 * par[M_F] if ADDED else 0.0
+        kappa = 2.0 * par[CB] * math.sqrt(h) if BASSET else 0.0
+        f0 = par[M_F] * du0 if FLUID_ACC else 0.0
+        zeta = par[ZETA] if DRAG else 0.0
+        if BASSET:
+            basset_history(n, tau, first, par, whist, w0, bS, blam, bcoef, tail, Ib)
+        if DYN:
+            oseen_history(n, tau, first, par, pos, ghist, phist, oS, olam, cp, cq, tail, dh)
+        nb = pos.shape[0]
+        for i in range(nb):
+            for d in range(3):
+                fo = f0 if d == 1 else 0.0
+                dd = du0 if d == 1 else 0.0
+                uu = u0 if d == 1 else 0.0          # u0 + history part of the disturbance
+                if DYN:
+                    uu += dh[i, d]
+                val = -(mu + kappa) * ((fo + FP[i, d]) / mass[i] - dd) - zeta * (vel[i, d] - uu)
+                if BASSET:
+                    val -= par[CB] * Ib[i, d]
+                rhs[3 * i + d] = val
+        if HI:
+            coupling(pos, par, M)
+            for p in range(3 * nb):
+                for q in range(3 * nb):
+                    M2[p, q] = zeta * M[p, q]
+            for i in range(nb):
+                diag = 1.0 + (mu + kappa) / mass[i]
+                for d in range(3):
+                    M2[3 * i + d, 3 * i + d] += diag
+            solve_in_place(M2, rhs)
+            for i in range(nb):
+                for d in range(3):
+                    G[i, d] = rhs[3 * i + d]
+        else:
+            for i in range(nb):
+                diag = 1.0 + (mu + kappa) / mass[i]
+                for d in range(3):
+                    G[i, d] = rhs[3 * i + d] / diag
+        for i in range(nb):
+            for d in range(3):
+                fo = f0 if d == 1 else 0.0
+                acc[i, d] = (fo + G[i, d] + FP[i, d]) / mass[i]
+                # slip seen by the Basset memory: relative to u0 + the history part of the
+                # disturbance (its instantaneous part is quasi-steady, like du_i/dt ~ du0/dt)
+                u = u0 if d == 1 else 0.0
+                if DYN:
+                    u += dh[i, d]
+                w[i, d] = vel[i, d] - u
+
+    @numba.njit
+    def kinetic(vel, mass, par):
+        mu = 0.5 * par[M_F] if ADDED else 0.0
+        e = 0.0
+        for i in range(vel.shape[0]):
+            e += 0.5 * (mass[i] + mu) * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+        return e
+
+    @numba.njit
+    def energy(pos, vel, mass, pairs, par, FP):
+        return potential_forces(pos, mass, pairs, par, FP) + kinetic(vel, mass, par)
+
+    @numba.njit
+    def checks(pos, vel, par, pairs, M):
+        """Status code (index into CHECKS) and the offending value; 0 = fine."""
+        nb = pos.shape[0]
+        for i in range(nb):
+            for d in range(3):
+                if not (math.isfinite(pos[i, d]) and math.isfinite(vel[i, d])):
+                    return 1, pos[i, d]
+        for i in range(nb):
+            for j in range(i + 1, nb):
+                r = math.sqrt((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
+                              + (pos[i, 2] - pos[j, 2]) ** 2)
+                if r < par[MIN_DIST]:
+                    return 2, r
+        if SPRINGS:
+            for p in range(pairs.shape[0]):
+                i = pairs[p, 0]
+                j = pairs[p, 1]
+                r = math.sqrt((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
+                              + (pos[i, 2] - pos[j, 2]) ** 2)
+                if r > par[MAX_LEN]:
+                    return 3, r
+        if HYD == 1 or HYD == 3:
+            # grand mobility 1/zeta + steady Oseen must stay positive definite (appendix A)
+            M[:] = 0.0
+            for i in range(nb):
+                for j in range(nb):
+                    if i == j:
+                        continue
+                    rx = pos[i, 0] - pos[j, 0]
+                    ry = pos[i, 1] - pos[j, 1]
+                    rz = pos[i, 2] - pos[j, 2]
+                    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+                    a, c = oseen_tensor.oseen(r, par[ETA])
+                    _add_tensor_block(M, i, j, a * par[ZETA], c * par[ZETA], rx / r, ry / r,
+                                      rz / r, 1.0)
+            for k in range(3 * nb):
+                M[k, k] += 1.0
+            if not is_positive_definite(M):
+                return 4, 0.0
+        return 0, 0.0
+
+    @numba.njit
+    def push_history(n, par, hist, fits, pos, G, w):
+        """Store the samples of t_n; update Markovian accumulators / tail means to t_n."""
+        whist, ghist, phist, w0, bS, oS, tail = hist
+        blam, bcoef, olam, cp, cq = fits
+        h = par[DT]
+        L = whist.shape[0] if BASSET else ghist.shape[0]
+        s = slot(n, L)
+        if BASSET:
+            whist[s] = w
+        if DYN:
+            ghist[s] = G
+            if SEP != 0:
+                phist[s] = pos
+        if n == 0:
+            if BASSET:
+                w0[:] = w
+            return
+        sm = slot(n - 1, L)
+        if EXPO:
+            if BASSET:
+                for k in range(blam.shape[0]):
+                    e = math.exp(-blam[k] * h)
+                    part = (1.0 - e) / blam[k]
+                    for i in range(w.shape[0]):
+                        for d in range(3):
+                            bS[k, i, d] = e * bS[k, i, d] + part * (
+                                whist[s, i, d] - whist[sm, i, d]) / h
+            if DYN:
+                for k in range(olam.shape[0]):
+                    e = math.exp(-olam[k] * h)
+                    part = (1.0 - e) / olam[k]
+                    for i in range(G.shape[0]):
+                        for d in range(3):
+                            oS[k, i, d] = e * oS[k, i, d] + part * 0.5 * (
+                                ghist[s, i, d] + ghist[sm, i, d])
+
+    @numba.njit
+    def advance_tail(n, par, hist):
+        """Before step n: the tail mean covers samples [max(0, m0 - P), m0], m0 = n - 1 - W."""
+        whist, ghist, phist, w0, bS, oS, tail = hist
+        L = whist.shape[0] if BASSET else ghist.shape[0]
+        m0 = n - 1 - int(par[WINDOW])
+        if m0 < 1:
+            return
+        first = 0 if m0 == 1 else m0
+        for m in range(first, m0 + 1):
+            tail[0, 0, 0] += 1.0
+            if BASSET:
+                tail[1] += whist[slot(m, L)]
+            if DYN:
+                tail[2] += ghist[slot(m, L)]
+        lo = m0 - int(par[PERIOD_STEPS])
+        if lo >= 1:
+            tail[0, 0, 0] -= 1.0
+            if BASSET:
+                tail[1] -= whist[slot(lo - 1, L)]
+            if DYN:
+                tail[2] -= ghist[slot(lo - 1, L)]
+
+    @numba.njit
+    def run(pos, vel, mass, pairs, par, rk_a, rk_b, rk_c, hist, fits, work, stages, n_steps,
+            every, rec_t, rec_y, rec_pos, rec_e):
+        """Integrate n_steps; record every ``every`` steps. Returns (status, step, value)."""
+        nb = pos.shape[0]
+        FP, Ib, dh, M, M2, rhs = work
+        h = par[DT]
+        ns = rk_b.shape[0]
+        ypos = np.empty_like(pos)
+        yvel = np.empty_like(vel)
+        acc = np.empty_like(pos)
+        G = np.empty_like(pos)
+        w = np.empty_like(pos)
+        mtot = 0.0
+        for i in range(nb):
+            mtot += mass[i]
+        k = 0
+        for n in range(n_steps + 1):
+            code, value = checks(pos, vel, par, pairs, M)
+            if code != 0:
+                return code, n, value
+            if par[ENERGY_TOL] < math.inf:
+                ke = kinetic(vel, mass, par)
+                if ke > par[ENERGY_TOL]:
+                    return 5, n, ke
+            if n % every == 0 and k < rec_t.shape[0]:
+                yc = 0.0
+                for i in range(nb):
+                    yc += mass[i] * pos[i, 1]
+                rec_t[k] = par[T0] + n * h
+                rec_y[k] = yc / mtot
+                rec_pos[k] = pos
+                rec_e[k] = energy(pos, vel, mass, pairs, par, FP)
+                k += 1
+            if n == n_steps:
+                break
+            if WINDOWED:
+                advance_tail(n, par, hist)
+            for s in range(ns):
+                ypos[:] = pos
+                yvel[:] = vel
+                for j in range(s):
+                    if rk_a[s, j] != 0.0:
+                        ypos += (h * rk_a[s, j]) * stages[j, :, 0:3]
+                        yvel += (h * rk_a[s, j]) * stages[j, :, 3:6]
+                evaluate(n, rk_c[s] * h, s == 0, ypos, yvel, mass, pairs, par, hist, fits, work,
+                         acc, G, w)
+                stages[s, :, 0:3] = yvel
+                stages[s, :, 3:6] = acc
+                if s == 0 and HIST:
+                    push_history(n, par, hist, fits, pos, G, w)
+            for s in range(ns):
+                pos += (h * rk_b[s]) * stages[s, :, 0:3]
+                vel += (h * rk_b[s]) * stages[s, :, 3:6]
+        return 0, n_steps, 0.0
+
+    return run
