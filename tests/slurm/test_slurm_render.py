@@ -115,14 +115,14 @@ def test_array_folds_shards_over_max_array_size():
 
 def test_launchers_and_caches():
     srun = render(parse_profile({}), fake_target(), ("single",))["single.sbatch"]
-    assert 'srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"' in srun
+    assert 'LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")' in srun
     assert 'export NUMBA_CACHE_DIR="${TMPDIR:-/tmp}/swimhpc-numba-${USER:-$(id -u)}"' in srun
     assert '--ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup' in srun
     p = parse_profile({"launch": {"launcher": "mpiexec", "mpiexec": "'/opt/my mpi/mpiexec' -bind-to core"},
                        "environment": {"numba_cache": "/scratch/it's/cache",
                                        "swimhpc": "python -m swimhpc.cli"}})
     mpi = render(p, fake_target(), ("single",))["single.sbatch"]
-    assert "'/opt/my mpi/mpiexec' -bind-to core -n \"$SLURM_NTASKS\" \"$@\"" in mpi
+    assert "LAUNCH=('/opt/my mpi/mpiexec' -bind-to core -n \"$SLURM_NTASKS\")" in mpi
     assert "export NUMBA_CACHE_DIR='/scratch/it'\"'\"'s/cache'" in mpi
     assert "srun --nodes=1 --ntasks=1" in mpi  # a shared cache is filled once
     assert "SWIMHPC=(python -m swimhpc.cli)" in mpi

@@ -69,10 +69,10 @@ warmup() {
     srun --nodes="$SLURM_JOB_NUM_NODES" --ntasks="$SLURM_JOB_NUM_NODES" --ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup "$SWIMHPC_CAMPAIGN"
 }
 
-# launch CMD...: all tasks of the allocation ([launch].launcher); rank 0 is the master
-launch() {
-    srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"
-}
+# the launcher of all tasks of the allocation ([launch].launcher); rank 0 is the master.
+# An array, not a function: run_bg must start the launcher itself (a function would run in
+# a background subshell, which is what would get the USR1)
+LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")
 
 # Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
 # --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
@@ -162,7 +162,7 @@ remaining=$(( 86400 - 600 - SECONDS ))
 if [ "$remaining" -lt 1 ]; then remaining=1; fi
 log "chain link $link: running on $SLURM_NTASKS ranks (time limit ${remaining} s)"
 rc=0
-run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --time-limit "$remaining" || rc=$?
+run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --time-limit "$remaining" || rc=$?
 log "chain link $link: swimhpc run exited with status $rc (drained: $drained)"
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi
 if campaign_complete; then

@@ -55,10 +55,10 @@ warmup() {
     srun --nodes="$SLURM_JOB_NUM_NODES" --ntasks="$SLURM_JOB_NUM_NODES" --ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup "$SWIMHPC_CAMPAIGN"
 }
 
-# launch CMD...: all tasks of the allocation ([launch].launcher); rank 0 is the master
-launch() {
-    srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS" "$@"
-}
+# the launcher of all tasks of the allocation ([launch].launcher); rank 0 is the master.
+# An array, not a function: run_bg must start the launcher itself (a function would run in
+# a background subshell, which is what would get the USR1)
+LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")
 
 # Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
 # --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
@@ -125,7 +125,7 @@ warmup
 rc=0
 for (( shard = index; shard < shards; shard += width )); do
     log "shard $shard/$shards on $SLURM_NTASKS ranks"
-    run_bg launch "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
+    run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
     if [ "$rc" -ne 0 ] || [ "$drained" -eq 1 ]; then break; fi
 done
 log "array job $index done with status $rc (drained: $drained)"
