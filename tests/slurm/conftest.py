@@ -29,7 +29,7 @@ def cluster_problem() -> str | None:
         return "sinfo did not answer within 20 s: no Slurm controller reachable"
     if proc.returncode != 0:
         return ("sinfo failed: no Slurm cluster answers (is SLURM_CONF set? start one with "
-                f".ci/slurm/start.sh): {proc.stderr.strip()[:200]}")
+                f".ci/slurm/start.sh): {' | '.join(proc.stderr.strip().splitlines())[:200]}")
     states = proc.stdout.split()
     if not any(s in ("idle", "mixed", "allocated", "completing") for s in states):
         return f"no node of the cluster is up: sinfo says {proc.stdout.strip()!r}"

@@ -26,8 +26,9 @@ from conftest import ROOT, SITES  # tests/slurm/conftest.py
 
 pytestmark = [pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
 
-# 25 of the 546 quickstart tasks (zeta2 = 1) sleep 2 s before they run
-SLOW = json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0}, "fault": "sleep:2"}])
+# 25 of the 546 quickstart tasks (zeta2 = 1) sleep 3 s before they run (~50 s of work in all
+# on 2 workers: more than two 1-minute chain links can do)
+SLOW = json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0}, "fault": "sleep:3"}])
 TERMINAL = ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL", "OUT_OF_MEMORY",
             "PREEMPTED", "DEADLINE", "BOOT_FAIL")
 AWKWARD = "proj with spaces/it's \"quoted\""
@@ -188,7 +189,7 @@ def test_job_array_with_folded_shards(tmp_path, reference):
 def test_chain_resubmits_until_complete(tmp_path, reference):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-15 s of the ~40 s
+    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-20 s of the ~50 s
     prof = profile(tmp_path, time='"1"', signal_lead_s="45", max_resubmissions="8")
     jobs = submit(prof, campaign, "chain", env={"SWIMHPC_TEST_FAULTS": SLOW})
     finish(jobs, campaign, outdir, reference, 420)
