@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import operator
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -109,6 +110,10 @@ class Grid:
 
     def coords(self) -> dict[str, tuple[tuple[Any, ...], ...]]:
         """Sorted unique value tuples of each dim (named by its first axis)."""
+        return dict(self._coords)
+
+    @cached_property
+    def _coords(self) -> dict[str, tuple[tuple[Any, ...], ...]]:
         out = {}
         for group in self.dims:
             keys = {tuple(dict(p)[a] for a in group) for p in self.points}

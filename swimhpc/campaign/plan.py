@@ -101,6 +101,8 @@ def build_plan(spec: CampaignSpec, measured: dict[str, float] | None = None) -> 
     shaking: list[Task] = []
     cells: dict[str, tuple[int, ...]] = {}
     scenes: dict[tuple, Any] = {}
+    sed_ids: dict[tuple, tuple[str, Any]] = {}
+    jsons: dict[tuple, str] = {}
     for point in spec.grid.points:
         pt = dict(point)
         direct = {spec.axis(a).key: v for a, v in point if spec.axis(a).key}
@@ -114,16 +116,20 @@ def build_plan(spec: CampaignSpec, measured: dict[str, float] | None = None) -> 
         key, predicted = cost_of(scene)
         depends: tuple[str, ...] = ()
         if needs_v_s:
-            s0 = _checked(lambda: scene.replace({"shaking.amplitude": 0.0,
-                                                 "shaking.asymmetry": 0.0}), point, spec)
-            sid = task_id("sedimentation", s0.canonical_json(), {}, version)
+            if memo not in sed_ids:
+                s0 = _checked(lambda: scene.replace({"shaking.amplitude": 0.0,
+                                                     "shaking.asymmetry": 0.0}), point, spec)
+                sed_ids[memo] = (task_id("sedimentation", s0.canonical_json(), {}, version), s0)
+            sid, s0 = sed_ids[memo]
             if sid not in sed:
                 k0, p0 = cost_of(s0)
                 fixed = tuple((a, v) for a, v in point if a not in {r[0] for r in runtime})
                 sed[sid] = Task(sid, "sedimentation", fixed, s0.canonical_json(), (), (), p0,
                                 k0)
             depends = (sid,)
-        scene_json = scene.canonical_json()
+        if memo not in jsons:
+            jsons[memo] = scene.canonical_json()
+        scene_json = jsons[memo]
         tid = task_id("shaking", scene_json, pt, version)
         shaking.append(Task(tid, "shaking", point, scene_json, runtime, depends, predicted,
                             key))

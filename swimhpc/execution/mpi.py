@@ -52,6 +52,7 @@ def master(comm, sched: Scheduler, outdir: Path, stop: StopFlag, progress: Progr
     writer = ledger.IndexWriter(outdir)
     drained: set[int] = set()
     status = MPI.Status()
+    sends: list = []
 
     def feed(w: int) -> None:
         while not stop.stopped and len(held[w]) < PREFETCH:
@@ -60,7 +61,11 @@ def master(comm, sched: Scheduler, outdir: Path, stop: StopFlag, progress: Progr
             if not batch:
                 return
             held[w].append(batch)
-            comm.send(batch, dest=w, tag=TASKS)
+            # non-blocking: a blocking send of a large batch to a worker that is itself
+            # sending its results would deadlock (both in rendezvous)
+            sends.append(comm.isend(batch, dest=w, tag=TASKS))
+            if len(sends) > 64:
+                sends[:] = [r for r in sends if not r.Test()]
 
     try:
         for w in workers:
@@ -93,6 +98,7 @@ def master(comm, sched: Scheduler, outdir: Path, stop: StopFlag, progress: Progr
             progress.maybe_print()
         record_blocked(sched, outdir, writer, progress)
     finally:
+        MPI.Request.Waitall(sends)
         release_workers(comm)
         writer.close()
 

@@ -91,3 +91,17 @@ def record_failure(outdir: Path, writer: ledger.IndexWriter, payload: dict[str, 
                    diagnostic: str) -> dict[str, Any]:
     """Written by a master for a task it will not run (worker died twice, dependency failed)."""
     return record(outdir, writer, payload, _result_dataset(payload, "failed", diagnostic, 0.0))
+
+
+def empty_task(payload: dict[str, Any], outdir: Path, writer) -> dict[str, Any]:
+    """A task that does nothing (dispatch benchmarks): no scene, no file."""
+    return {"id": payload["id"], "status": "ok", "v_n": 0.0, "runtime": 0.0}
+
+
+def sleep_task(payload: dict[str, Any], outdir: Path, writer) -> dict[str, Any]:
+    """A task that sleeps ``coords["seconds"]`` (load-balance benchmarks): no file."""
+    import time
+
+    time.sleep(payload["coords"]["seconds"])
+    return {"id": payload["id"], "status": "ok", "v_n": 0.0,
+            "runtime": payload["coords"]["seconds"]}

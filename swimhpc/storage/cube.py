@@ -136,6 +136,7 @@ def merge(spec) -> Path:
     from swimhpc.storage.netcdf import write_atomic
     from swimhpc.storage.status import planned_rows
 
-    scan = ledger.scan(Path(spec.outdir))
-    cube = build_cube(spec, planned_rows(spec), scan)
+    with ledger.no_gc():
+        scan = ledger.scan(Path(spec.outdir), log=False)
+        cube = build_cube(spec, planned_rows(spec), scan)
     return write_atomic(cube, Path(spec.outdir) / CUBE, overwrite=True)

@@ -5,7 +5,8 @@ Layout of a campaign's results folder::
     tasks/<task_id>.nc       one NetCDF per finished task (ok, failed or unstable), atomic
     index/<writer>.tsv       append-only sidecar lines, one file per writing process:
                              S <id> <time> <attempt>            a task started
-                             D <id> <status> <size> <json> <t>  a result file was written
+                             D <id> <status> <size> v_n v_s Re St <runtime> <attempt> <t>
+                                                         a result file was written
     plan.json                the planned tasks (a cache for `status`), written atomically
     corrupt/                 unreadable result files, moved aside (never deleted)
 
@@ -17,6 +18,8 @@ opened and checked; an unreadable one is corrupt and is recomputed.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import math
 import os
@@ -36,13 +39,41 @@ def result_path(outdir: Path, tid: str) -> Path:
     return Path(outdir) / TASKS / f"{tid}.nc"
 
 
-@dataclass
 class Record:
-    status: str
-    size: int
-    scalars: dict[str, float]
-    runtime: float
-    attempt: int = 1
+    """A finished task as the ledger knows it. From an index line the numbers stay text until
+    first read (``status`` never pays for them)."""
+
+    __slots__ = ("status", "size", "_scalars", "_runtime", "_attempt", "_raw")
+
+    def __init__(self, status: str, size: int, scalars: dict[str, float] | None = None,
+                 runtime: float = math.nan, attempt: int = 1, raw: str | None = None):
+        self.status, self.size, self._raw = status, size, raw
+        self._scalars, self._runtime, self._attempt = scalars, runtime, attempt
+
+    def _parse(self) -> None:
+        fields = self._raw.split("\t")
+        self._scalars = dict(zip(SCALARS, map(float, fields)))
+        self._runtime = float(fields[len(SCALARS)])
+        self._attempt = int(fields[len(SCALARS) + 1])
+        self._raw = None
+
+    @property
+    def scalars(self) -> dict[str, float]:
+        if self._raw is not None:
+            self._parse()
+        return self._scalars
+
+    @property
+    def runtime(self) -> float:
+        if self._raw is not None:
+            self._parse()
+        return self._runtime
+
+    @property
+    def attempt(self) -> int:
+        if self._raw is not None:
+            self._parse()
+        return self._attempt
 
 
 @dataclass
@@ -54,10 +85,6 @@ class Scan:
     corrupt: list[str] = field(default_factory=list)
     starts: dict[str, list[float]] = field(default_factory=dict)
     writes: dict[str, list[float]] = field(default_factory=dict)
-
-
-def _num(x: Any) -> float:
-    return float("nan") if x is None else float(x)
 
 
 class IndexWriter:
@@ -80,11 +107,9 @@ class IndexWriter:
         self._write(f"S\t{tid}\t{time.time():.6f}\t{attempt}\n")
 
     def done(self, tid: str, rec: Record) -> None:
-        data = {k: (None if math.isnan(v) else v) for k, v in rec.scalars.items()}
-        data["runtime"] = rec.runtime
-        data["attempt"] = rec.attempt
-        self._write(f"D\t{tid}\t{rec.status}\t{rec.size}\t"
-                    f"{json.dumps(data, separators=(',', ':'))}\t{time.time():.6f}\n")
+        values = "\t".join(repr(float(rec.scalars.get(k, math.nan))) for k in SCALARS)
+        self._write(f"D\t{tid}\t{rec.status}\t{rec.size}\t{values}\t{rec.runtime!r}\t"
+                    f"{rec.attempt}\t{time.time():.6f}\n")
 
     def close(self) -> None:
         if self._fh is not None:
@@ -108,9 +133,32 @@ def read_record(path: Path) -> Record:
     return Record(status, path.stat().st_size, scalars, runtime, attempt)
 
 
-def scan(outdir: Path, verify: bool = True) -> Scan:
-    """Read the ledger: result files (names), index lines; check files the index lacks."""
-    outdir = Path(outdir)
+def scan(outdir: Path, verify: bool = True, check_sizes: bool = True, log: bool = True
+         ) -> Scan:
+    """Read the ledger: result files (names), index lines; check files the index lacks.
+
+    ``check_sizes`` compares every file's size with its index entry (one stat per file:
+    ``run`` and ``merge`` do; ``status`` skips it to stay fast and trusts the index for files
+    that exist). ``verify`` opens the files the index does not vouch for. ``log`` collects
+    the times of task starts and result writes (``Scan.starts``, ``Scan.writes``).
+    """
+    with no_gc():
+        return _scan(Path(outdir), verify, check_sizes, log)
+
+
+@contextlib.contextmanager
+def no_gc():
+    """Building 10^5 small acyclic objects: the cyclic GC would make it quadratic."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _scan(outdir: Path, verify: bool, check_sizes: bool, log: bool) -> Scan:
     out = Scan()
     sizes: dict[str, int] = {}
     try:
@@ -118,31 +166,35 @@ def scan(outdir: Path, verify: bool = True) -> Scan:
             for entry in it:
                 name = entry.name
                 if name.endswith(".nc") and not name.startswith("."):
-                    sizes[name[:-3]] = entry.stat().st_size
+                    sizes[name[:-3]] = entry.stat().st_size if check_sizes else -1
     except FileNotFoundError:
         return out
-    indexed: dict[str, tuple[str, int, str]] = {}
+    indexed: dict[str, list[str]] = {}
     try:
         files = sorted(os.listdir(outdir / INDEX))
     except FileNotFoundError:
         files = []
     for fname in files:
         with open(outdir / INDEX / fname) as fh:
-            for line in fh:
-                if not line.endswith("\n"):
-                    break  # a line cut by a kill
-                parts = line[:-1].split("\t")
-                if parts[0] == "D" and len(parts) == 6:
-                    indexed[parts[1]] = (parts[2], int(parts[3]), parts[4])
-                    out.writes.setdefault(parts[1], []).append(float(parts[5]))
-                elif parts[0] == "S" and len(parts) == 4:
+            text = fh.read()
+        if not text.endswith("\n"):
+            text = text[: text.rfind("\n") + 1]  # a line cut by a kill
+        for line in text.splitlines():
+            if line[0] == "D":
+                parts = line.split("\t", 4)  # D id status size rest
+                if len(parts) == 5 and parts[4].count("\t") == len(SCALARS) + 2:
+                    indexed[parts[1]] = parts
+                    if log:
+                        out.writes.setdefault(parts[1], []).append(
+                            float(parts[4].rsplit("\t", 1)[1]))
+            elif line[0] == "S" and log:
+                parts = line.split("\t")
+                if len(parts) == 4:
                     out.starts.setdefault(parts[1], []).append(float(parts[2]))
     for tid, size in sizes.items():
-        entry = indexed.get(tid)
-        if entry is not None and entry[1] == size:
-            data = json.loads(entry[2])
-            out.records[tid] = Record(entry[0], size, {k: _num(data.get(k)) for k in SCALARS},
-                                      _num(data.get("runtime")), int(data.get("attempt", 1)))
+        p = indexed.get(tid)
+        if p is not None and (size < 0 or int(p[3]) == size):
+            out.records[tid] = Record(p[2], int(p[3]), raw=p[4])
         elif verify:
             try:
                 rec = read_record(result_path(outdir, tid))
@@ -166,16 +218,40 @@ def quarantine(outdir: Path, tid: str) -> Path:
 
 
 def write_plan_cache(outdir: Path, key: str, rows: list[list[Any]]) -> None:
+    """Rows ``[id, stage, cell, dependency id]``, stored by column (fast to read back)."""
     from swimhpc.storage.netcdf import write_text_atomic
 
-    write_text_atomic(Path(outdir) / PLAN, json.dumps({"key": key, "tasks": rows},
-                                                      separators=(",", ":")))
+    ids = [r[0] for r in rows]
+    pos = {tid: i for i, tid in enumerate(ids)}
+    data = {"key": key, "ids": "".join(ids), "id_len": len(ids[0]) if ids else 16,
+            "stages": sorted({r[1] for r in rows}), "ndim": max((len(r[2]) for r in rows),
+                                                                default=0)}
+    data["stage"] = [data["stages"].index(r[1]) for r in rows]
+    data["cells"] = [c for r in rows for c in (r[2] or [-1] * data["ndim"])]
+    data["dep"] = [pos.get(r[3], -1) for r in rows]
+    write_text_atomic(Path(outdir) / PLAN, json.dumps(data, separators=(",", ":")))
 
 
-def read_plan_cache(outdir: Path, key: str) -> list[list[Any]] | None:
+def read_plan_columns(outdir: Path, key: str) -> dict[str, Any] | None:
+    """The cached plan by column: ``ids``, ``stage`` (index into ``stages``), ``cells``
+    (flat, ``ndim`` per task, -1 for tasks outside the cube), ``dep`` (row or -1)."""
     try:
         with open(Path(outdir) / PLAN) as fh:
             data = json.load(fh)
     except (OSError, ValueError):
         return None
-    return data["tasks"] if data.get("key") == key else None
+    if data.get("key") != key:
+        return None
+    k, text = data["id_len"], data.pop("ids")
+    data["ids"] = [text[i:i + k] for i in range(0, len(text), k)]
+    return data
+
+
+def read_plan_cache(outdir: Path, key: str) -> list[list[Any]] | None:
+    data = read_plan_columns(outdir, key)
+    if data is None:
+        return None
+    ids, nd, stages, cells = data["ids"], data["ndim"], data["stages"], data["cells"]
+    return [[ids[i], stages[s], [] if cells[i * nd] < 0 else cells[i * nd:(i + 1) * nd],
+             ids[d] if d >= 0 else ""] for i, (s, d) in enumerate(zip(data["stage"],
+                                                                     data["dep"]))]

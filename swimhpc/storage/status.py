@@ -1,5 +1,6 @@
 """``swimhpc status``: done / pending / failed / unstable per stage and per slice, from the
-ledger's names and index alone (no result file is opened unless its index entry is missing)."""
+ledger's names and index alone: no result file is opened unless its index entry is missing,
+and sizes are not checked (``run`` checks every file and recomputes the corrupt ones)."""
 
 from __future__ import annotations
 
@@ -27,32 +28,55 @@ def planned_rows(spec) -> list[list[Any]]:
 
 
 def status(spec) -> dict[str, Any]:
-    scan = ledger.scan(Path(spec.outdir))
-    rows = planned_rows(spec)
+    with ledger.no_gc():
+        return _status(spec)
+
+
+def _status(spec) -> dict[str, Any]:
+    from swimhpc.execution.session import plan_key
+
+    scan = ledger.scan(Path(spec.outdir), check_sizes=False, log=False)
+    cols = ledger.read_plan_columns(spec.outdir, plan_key(spec))
+    if cols is None:  # no run yet: plan now (and cache where the folder exists)
+        planned_rows(spec)
+        cols = ledger.read_plan_columns(spec.outdir, plan_key(spec)) or _columns(
+            planned_rows(spec))
     kind = {"ok": "done", "failed": "failed", "unstable": "unstable"}
-    stages: dict[str, Counter] = {}
+    records = scan.records
     first = spec.grid.dims[0][0]
     values = spec.grid.coords()[first]
+    nd = cols["ndim"]
+    counts = Counter(
+        (s, cols["cells"][i * nd] if nd else -1,
+         kind[records[tid].status] if tid in records else "pending")
+        for i, (tid, s) in enumerate(zip(cols["ids"], cols["stage"])))
+    stages: dict[str, Counter] = {}
     slices: dict[Any, Counter] = {v[0]: Counter() for v in values}
-    planned = set()
-    for tid, stage, cell, _dep in rows:
-        planned.add(tid)
-        rec = scan.records.get(tid)
-        k = kind[rec.status] if rec is not None else "pending"
-        stages.setdefault(stage, Counter())[k] += 1
-        if stage == "shaking":
-            slices[values[cell[0]][0]][k] += 1
-    stale = sum(1 for tid in scan.records if tid not in planned)
+    for (s, c, k), n in counts.items():
+        name = cols["stages"][s]
+        stages.setdefault(name, Counter())[k] += n
+        if c >= 0 and name == "shaking":
+            slices[values[c][0]][k] += n
+    planned = set(cols["ids"])
+    stale = sum(1 for tid in records if tid not in planned)
     out_stages = {s: {k: c.get(k, 0) for k in KINDS} | {"total": sum(c.values())}
-                  for s, c in stages.items()}
+                  for s, c in sorted(stages.items(), key=lambda kv: kv[0] != "sedimentation")}
     complete = all(c["pending"] == 0 for c in out_stages.values())
     return {"campaign": spec.name, "output_dir": str(spec.outdir),
-            "tasks": len(rows), "stages": out_stages,
+            "tasks": len(cols["ids"]), "stages": out_stages,
             "slices": {"dim": first,
                        "values": [{"value": v, **{k: c.get(k, 0) for k in KINDS}}
                                   for v, c in slices.items()]},
             "stale_results": stale, "corrupt_results": len(scan.corrupt),
             "complete": complete and not scan.corrupt}
+
+
+def _columns(rows: list[list[Any]]) -> dict[str, Any]:
+    stages = sorted({r[1] for r in rows})
+    nd = max((len(r[2]) for r in rows), default=0)
+    return {"ids": [r[0] for r in rows], "stages": stages, "ndim": nd,
+            "stage": [stages.index(r[1]) for r in rows],
+            "cells": [c for r in rows for c in (r[2] or [-1] * nd)]}
 
 
 def render(st: dict[str, Any]) -> str:

@@ -122,8 +122,7 @@ def test_corrupt_and_unindexed_results(reference, tmp_path):
     victim = sorted((out / "tasks").iterdir())[3]
     data = victim.read_bytes()
     victim.write_bytes(data[: len(data) // 2])  # truncated
-    st = status(load_campaign(campaign))
-    assert st["corrupt_results"] == 1 and not st["complete"]
+    assert ledger.scan(out).corrupt == [victim.stem]
     rep = _run(campaign, workers=2)
     assert rep.ran == 1 and rep.corrupt == 1
     assert len(list((out / "corrupt").iterdir())) == 1  # kept aside, not deleted
