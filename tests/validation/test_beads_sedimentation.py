@@ -1,0 +1,58 @@
+"""Sedimentation (U = 0) against the paper and the rigid-body mobility estimate.
+
+Protocol: start at rest, v_s = slope of y_c (line + harmonics) over periods
+[transient, periods]. The paper quotes v_s,15 = 3.1e-2 and v_s,5 = 8.9e-3 for the tetrahedron
+(rho/rho_f = 15, 5; rho = 1200 with rho_f = 240 for the latter) and v_s = 0.031 for the ring.
+
+* Steady Oseen without Basset reaches the rigid-body value F_g/zeta_tot of appendix A exactly
+  (same mobility); for the ring that is the paper's 0.031.
+* With Basset and the dynamic Oseen tensor the approach is algebraic (1 - a/sqrt(pi nu t) for
+  the drag, an r/sqrt(nu t) tail for the interaction): over 30 periods the tetrahedron gives
+  3.12e-2 and 8.92e-3 (paper: 3.1e-2, 8.9e-3) and the ring 0.0269 (paper 0.031; its far pairs
+  r ~ 1.3 build up their interaction only as 1 - O(r/sqrt(nu t))).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import swimhpc
+from swimhpc.beads.run import sedimentation
+from swimhpc.scene.derived import derived
+
+
+def _scene(scenes_dir, name, periods, transient, **over):
+    base = {"numerics.periods": periods, "numerics.transient_periods": transient}
+    base.update(over)
+    return swimhpc.load_scene(scenes_dir / f"{name}.toml", base)
+
+
+@pytest.mark.parametrize("name", ["tetrahedron_up", "ring"])
+def test_steady_oseen_sedimentation_is_the_mobility_estimate(scenes_dir, name):
+    scene = _scene(scenes_dir, name, 8, 4, **{"effects.hydrodynamics": "oseen",
+                                              "effects.basset": False})
+    v_s, proto = sedimentation(scene)
+    # the springs yield a little under the non-uniform drag (0.15 % for the tetrahedron)
+    assert v_s == pytest.approx(derived(scene)["v_s_oseen"], rel=2e-3)
+    assert proto["fit_window"] == [1.6, 3.2]
+    if name == "ring":
+        assert v_s == pytest.approx(-0.031, rel=0.01)
+
+
+def test_tetrahedron_sedimentation_full_model_quick(scenes_dir):
+    v_s, proto = sedimentation(_scene(scenes_dir, "tetrahedron_up", 20, 10))
+    assert v_s == pytest.approx(-3.1e-2, rel=0.015)      # measured -3.089e-2
+    assert proto["duration"] == pytest.approx(20 * 0.4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, density, paper, rel", [
+    ("tetrahedron_up", 3600.0, -3.1e-2, 0.02),
+    ("tetrahedron_up", 1200.0, -8.9e-3, 0.02),
+    ("ring", 3600.0, -0.031, 0.15)])
+def test_sedimentation_against_the_paper(scenes_dir, name, density, paper, rel):
+    v_s, _ = sedimentation(_scene(scenes_dir, name, 30, 10, **{"particle.density": density}))
+    assert v_s == pytest.approx(paper, rel=rel)
+    if name == "ring":
+        # the dynamic interaction builds up slowly: below the quasi-steady estimate
+        assert abs(v_s) < abs(paper)
