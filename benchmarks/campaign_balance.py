@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/campaign_balance.py [--workers 2] [--tasks 40]
 
-Tasks sleep 0.01-1 s (log-uniform, fixed seed), so the figure measures scheduling, not CPU
+Tasks sleep 0.01-1 s (geometrically spaced, shuffled with a fixed seed), so the figure measures scheduling, not CPU
 speed (sleeping tasks are fair on a noisy shared machine). Efficiency = sum of durations /
 (workers x makespan). "longest first" gives the scheduler the true durations as predictions;
 "random" gives it none (all predictions equal: the order is then by task id, a hash).
@@ -24,8 +24,8 @@ from swimhpc.execution.schedule import Scheduler
 FN = "swimhpc.execution.worker:sleep_task"
 
 
-def makespan(durations, workers: int, predict: bool, outdir: Path) -> float:
-    tasks = [Task(f"{random.Random(i).getrandbits(64):016x}", "shaking",
+def makespan(durations, workers: int, predict: bool, outdir: Path, seed: int = 0) -> float:
+    tasks = [Task(f"{random.Random(i + 1000 * seed).getrandbits(64):016x}", "shaking",
                   (("seconds", d),), "{}", predicted_s=d if predict else 1.0)
              for i, d in enumerate(durations)]
     sched = Scheduler(tasks, {})
@@ -38,21 +38,27 @@ def makespan(durations, workers: int, predict: bool, outdir: Path) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--tasks", type=int, default=40)
+    ap.add_argument("--tasks", type=int, default=16)
+    ap.add_argument("--repeats", type=int, default=4, help="random orders to try")
     args = ap.parse_args()
     rng = random.Random(1)
-    durations = [10 ** rng.uniform(-2, 0) for _ in range(args.tasks)]
+    durations = [0.01 * 100 ** (i / (args.tasks - 1)) for i in range(args.tasks)]
+    rng.shuffle(durations)
     total = sum(durations)
     outdir = Path(tempfile.mkdtemp(prefix="swimhpc_balance_"))
     print(f"{args.tasks} tasks, {min(durations):.3f}-{max(durations):.3f} s "
           f"(x{max(durations) / min(durations):.0f}), sum {total:.2f} s, "
           f"{args.workers} workers; ideal makespan {total / args.workers:.2f} s")
-    res = {}
-    for name, predict in (("longest first", True), ("random order", False)):
-        t = makespan(durations, args.workers, predict, outdir)
-        res[name] = t
-        print(f"  {name:14s} makespan {t:.2f} s  efficiency {total / (args.workers * t):.1%}")
-    print(f"  ratio random / longest-first makespan: {res['random order'] / res['longest first']:.2f}")
+    t = makespan(durations, args.workers, True, outdir)
+    print(f"  longest first  makespan {t:.2f} s  efficiency {total / (args.workers * t):.1%}")
+    rand = [makespan(durations, args.workers, False, outdir, seed) for seed in
+            range(args.repeats)]
+    mean = sum(rand) / len(rand)
+    print(f"  random order   makespan mean {mean:.2f} s (worst {max(rand):.2f} s over "
+          f"{len(rand)} orders)  efficiency mean {total / (args.workers * mean):.1%}, worst "
+          f"{total / (args.workers * max(rand)):.1%}")
+    print(f"  ratio random / longest-first makespan: mean {mean / t:.2f}, worst "
+          f"{max(rand) / t:.2f}")
 
 
 if __name__ == "__main__":
