@@ -34,7 +34,7 @@ warmup
 rc=0
 for (( shard = index; shard < shards; shard += width )); do
     log "shard $shard/$shards on $SLURM_NTASKS ranks"
-    run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
+    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
     if [ "$rc" -ne 0 ] || [ "$drained" -eq 1 ]; then break; fi
 done
 log "array job $index done with status $rc (drained: $drained)"

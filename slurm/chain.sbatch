@@ -62,7 +62,7 @@ remaining=$(( {{time_s}} - {{signal_lead_s}} - SECONDS ))
 if [ "$remaining" -lt 1 ]; then remaining=1; fi
 log "chain link $link: running on $SLURM_NTASKS ranks (time limit ${remaining} s)"
 rc=0
-run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --time-limit "$remaining" || rc=$?
+run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --time-limit "$remaining" || rc=$?
 log "chain link $link: swimhpc run exited with status $rc (drained: $drained)"
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi
 if campaign_complete; then

@@ -30,7 +30,7 @@
 warmup
 log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
 rc=0
-run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" || rc=$?
+run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" || rc=$?
 log "swimhpc run exited with status $rc (drained: $drained)"
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi
 if ! campaign_complete; then

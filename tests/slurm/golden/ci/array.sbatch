@@ -60,15 +60,20 @@ warmup() {
 # An array, not a function: run_bg must start the launcher itself (a function would run in
 # a background subshell, which is what would get the USR1)
 LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")
+# ... and every rank starts with USR1 ignored (an ignored signal stays ignored across exec):
+# a USR1 that comes before the runner has installed its handler, or after it has put the old
+# one back on its way out, is then harmless instead of killing that rank
+RANK=(bash -c 'trap "" USR1; exec "$@"' swimhpc-rank)
 
 # Draining: Slurm sends USR1 to this shell ([chain].signal_lead_s before the walltime, from
 # --signal=B:USR1@N, which Slurm may send up to a minute early; or by hand with
 # `scancel --batch --signal=USR1 JOBID`). bash runs a trap only between commands, so the runner
 # runs in the background and we wait for it; the trap passes USR1 on (srun forwards it to the
 # ranks) and the runner stops handing out tasks, lets running ones finish and exits 0.
-# A process that has not installed its handler yet would die of USR1, so the signal reaches a
-# runner only once it has run DRAIN_GRACE_S seconds (a signal that came earlier is passed on
-# then): every job therefore dispatches for at least that long.
+# The ranks ignore USR1 until the runner's handler is in place (see RANK above), so a signal
+# passed on too early would be lost: it reaches a runner only once that has run DRAIN_GRACE_S
+# seconds (a signal that came earlier is passed on then), and every job dispatches for at
+# least that long.
 DRAIN_GRACE_S=${SWIMHPC_DRAIN_GRACE_S:-10}
 drained=0
 run_pid=
@@ -89,9 +94,9 @@ on_usr1() {
 trap on_usr1 USR1
 
 # run_bg CMD...: run CMD in the background, wait for it across trapped signals, return its
-# status; a runner killed by USR1 (status 138: in its start-up or shut-down window) after a
-# drain request counts as drained (results are written atomically: nothing is lost but the
-# tasks it was running)
+# status; a runner killed by USR1 (status 138, which RANK should prevent) after a drain
+# request counts as drained (results are written atomically: nothing is lost but the tasks
+# it was running)
 run_bg() {
     local rc
     "$@" &
@@ -126,7 +131,7 @@ warmup
 rc=0
 for (( shard = index; shard < shards; shard += width )); do
     log "shard $shard/$shards on $SLURM_NTASKS ranks"
-    run_bg "${LAUNCH[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
+    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" --shard "$shard/$shards" || rc=$?
     if [ "$rc" -ne 0 ] || [ "$drained" -eq 1 ]; then break; fi
 done
 log "array job $index done with status $rc (drained: $drained)"
