@@ -172,6 +172,9 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
             if not stop.stopped:
                 for w in pool:
                     if not w.busy:
+                        if not w.proc.is_alive():  # died between batches: a fresh one
+                            w.proc.join()
+                            w.start()
                         batch = sched.take(sched.guided(workers, cap=8))
                         if batch:
                             w.send(batch)
@@ -182,28 +185,9 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
                 continue
             ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0)
             for w in busy:
-                if w.conn in ready:
-                    try:
-                        while w.conn.poll():
-                            msg = w.conn.recv()
-                            if msg is None:
-                                w.busy = bool(w.held)
-                                continue
-                            w.held.pop(0)
-                            sched.finish(msg)
-                            progress.update(msg["status"])
-                    except (EOFError, ConnectionResetError):
-                        pass
+                if w.conn in ready or not w.proc.is_alive():
+                    _collect(w, sched, progress)
                 if not w.proc.is_alive() and w.busy:
-                    while w.conn.poll():  # results sent before it died
-                        try:
-                            msg = w.conn.recv()
-                        except (EOFError, ConnectionResetError):
-                            break
-                        if msg is not None:
-                            w.held.pop(0)
-                            sched.finish(msg)
-                            progress.update(msg["status"])
                     culprit, rest, why = w.died()
                     handle_death(sched, culprit, rest, why, outdir, writer, progress)
                     w.start()
@@ -212,6 +196,21 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
         for w in pool:
             w.close()
         writer.close()
+
+
+def _collect(w: ChildWorker, sched: Scheduler, progress: Progress) -> None:
+    """Take every message a child has sent (also those sent just before it died)."""
+    try:
+        while w.conn.poll():
+            msg = w.conn.recv()
+            if msg is None:  # end of batch
+                w.busy = bool(w.held)
+                continue
+            w.held.pop(0)
+            sched.finish(msg)
+            progress.update(msg["status"])
+    except (EOFError, ConnectionResetError, OSError):
+        pass
 
 
 def default_workers() -> int:
