@@ -5,7 +5,7 @@
 * 2D: a colour map of v_n/|v_s| over the first two axes with the zero contour (the phase
   boundary: above it the shaking outweighs gravity);
 * accuracy campaigns (an axis that sets a ``numerics.*`` key): error against wall time, the
-  error measured against the most expensive run of the same physics.
+  error measured against the finest setting of that axis (smallest dt, else the largest value).
 
 Crossings are written to ``crossings.csv`` and ``crossings.nc``.
 """
@@ -44,7 +44,15 @@ def _reduce(cube, keep: list[str]):
     return cube.isel(sel), note
 
 
+def quantity(cube) -> tuple[str, str]:
+    """v_n/|v_s| where v_s is known and non-zero; v_n otherwise (gravity off)."""
+    if np.isfinite(cube[VAR].values).any():
+        return VAR, "v_n / |v_s|"
+    return "v_n", "v_n (v_s = 0 or unknown)"
+
+
 def plot_1d(cube, out: Path, plt) -> Path:
+    var, ylabel = quantity(cube)
     x = cube[VAR].dims[0]
     second = cube[VAR].dims[1] if cube[VAR].ndim > 1 else None
     sub, note = _reduce(cube, [x] + ([second] if second else []))
@@ -54,7 +62,7 @@ def plot_1d(cube, out: Path, plt) -> Path:
         lines = list(np.unique(np.linspace(0, len(lines) - 1, 8).round().astype(int)))
     xs = sub[x].values
     for i in lines:
-        y = sub[VAR] if i is None else sub[VAR].isel({second: i})
+        y = sub[var] if i is None else sub[var].isel({second: i})
         label = None if i is None else f"{second} = {sub[second].values[i]:.4g}"
         (line,) = ax.plot(xs, y.values, "o-", ms=3, label=label)
         for c in crossings(xs, y.values):
@@ -64,7 +72,7 @@ def plot_1d(cube, out: Path, plt) -> Path:
     if is_log_axis(xs):
         ax.set_xscale("log")
     ax.set_xlabel(_label(cube, x))
-    ax.set_ylabel("v_n / |v_s|")
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{cube.attrs.get('campaign', '')}: zero crossings marked x"
                  + (f"\n({note})" if note else ""), fontsize=9)
     if second:
@@ -77,9 +85,10 @@ def plot_1d(cube, out: Path, plt) -> Path:
 
 
 def plot_2d(cube, out: Path, plt) -> Path:
+    var, zlabel = quantity(cube)
     x, y = cube[VAR].dims[:2]
     sub, note = _reduce(cube, [x, y])
-    z = sub[VAR].transpose(y, x).values
+    z = sub[var].transpose(y, x).values
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     from matplotlib.colors import TwoSlopeNorm
 
@@ -88,7 +97,7 @@ def plot_2d(cube, out: Path, plt) -> Path:
     hi = max(float(finite.max()), 1e-12) if finite.size else 1.0
     mesh = ax.pcolormesh(sub[x].values, sub[y].values, z, cmap="RdBu_r", shading="nearest",
                          norm=TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi))
-    fig.colorbar(mesh, ax=ax, label="v_n / |v_s|  (> 0: the shaking outweighs gravity)")
+    fig.colorbar(mesh, ax=ax, label=f"{zlabel}  (> 0: the shaking outweighs gravity)")
     if finite.size and finite.min() < 0 < finite.max():
         cs = ax.contour(sub[x].values, sub[y].values, z, levels=[0.0], colors="k",
                         linewidths=1.5)
@@ -111,16 +120,23 @@ def plot_2d(cube, out: Path, plt) -> Path:
 
 
 def plot_accuracy(cube, axis: str, out: Path, plt) -> tuple[Path, Path]:
-    """Error against wall time along a numerics axis (reference: the slowest run)."""
+    """Error against wall time along a numerics axis. The reference is the finest setting:
+    the smallest value of a step size (a key ending in ``dt``), the largest otherwise (steps,
+    resolution, history size, stages)."""
     sub, note = _reduce(cube, [axis])
     v, t = sub["v_n"].values, sub["runtime"].values
-    ref = int(np.nanargmax(np.where(np.isfinite(v), t, np.nan)))
+    ok = np.flatnonzero(np.isfinite(v))
+    if not ok.size:
+        ok = np.arange(len(v))
+    finest_small = str(cube[axis].attrs.get("sets", "")).endswith("dt")
+    ref = int(ok[0] if finest_small else ok[-1])
     err = np.abs(v - v[ref])
     fig, ax = plt.subplots(figsize=(6.0, 4.4))
-    mask = np.arange(len(v)) != ref
-    ax.loglog(t[mask], np.maximum(err[mask], 1e-300), "o-")
+    mask = (np.arange(len(v)) != ref) & np.isfinite(err) & (t > 0)
+    floor = 1e-16 * max(abs(v[ref]), 1e-300)  # exact agreement: drawn at round-off level
+    ax.loglog(t[mask], np.maximum(err[mask], floor), "o-")
     for xi, yi, lab in zip(t[mask], err[mask], sub[axis].values[mask]):
-        ax.annotate(f"{lab:g}", (xi, max(yi, 1e-300)), fontsize=7)
+        ax.annotate(f"{lab:g}", (xi, max(yi, floor)), fontsize=7)
     ax.set_xlabel("wall time per task [s]")
     ax.set_ylabel(f"|v_n - v_n({axis} = {sub[axis].values[ref]:g})|")
     ax.set_title(f"accuracy against cost along {axis}" + (f"\n({note})" if note else ""),
@@ -142,7 +158,7 @@ def write_crossings(cube, out: Path) -> list[Path]:
     import xarray as xr
 
     along = cube[VAR].dims[0]
-    rows = crossing_table(cube, along)
+    rows = crossing_table(cube, along, quantity(cube)[0])
     csv_path = out / "crossings.csv"
     cols = [d for d in cube[VAR].dims if d != along] + [along]
     with open(csv_path, "w", newline="") as fh:

@@ -210,3 +210,40 @@ def test_plot_writes_pngs_and_crossings(reference, tmp_path):
         i = np.searchsorted(cube.U.values, u)
         assert line.values[i - 1] * line.values[i] <= 0
     assert math.isfinite(float(rows[1].split(",")[1]))
+
+
+ACCURACY = f"""
+[campaign]
+name = "accuracy"
+scene = "{SMALL.split('scene = "')[1].split('"')[0]}"
+
+[set]
+"numerics.method" = "ode"
+"shaking.asymmetry" = 0.3
+"numerics.stages" = 2
+
+[axes.steps]
+key = "numerics.steps_per_half"
+values = [8, 32, 128, 512]
+
+[output]
+dir = "out"
+series = true
+"""
+
+
+def test_accuracy_campaign_with_series(tmp_path):
+    campaign = write_campaign(tmp_path, ACCURACY)
+    rep = _run(campaign, workers=2)
+    assert rep.counts["ok"] == 4  # no axis needs v_s: no sedimentation stage
+    cube = cube_of(campaign)
+    assert "y_c" in cube and cube.y_c.dims == ("steps", "series_time")
+    assert np.isfinite(cube.y_c.values).all()
+    assert np.isfinite(cube.v_s.values).all()  # the solver's own v_s (gravity off: 0)
+    r = cli("plot", str(campaign.parent / "out" / "cube.nc"), "--out", str(tmp_path / "p"))
+    assert r.returncode == 0, r.stderr
+    table = (tmp_path / "p" / "accuracy_steps.csv").read_text().splitlines()
+    assert table[0] == "steps,v_n,runtime_s,abs_error" and len(table) == 5
+    errors = [float(line.split(",")[3]) for line in table[1:]]
+    assert errors[-1] == 0.0 and errors[0] > errors[1] > errors[2] > 0  # converges to 512
+    assert (tmp_path / "p" / "accuracy_accuracy_steps.png").exists()
