@@ -232,7 +232,10 @@ def build(st: Structure):
                                 wbar = tail[1, i, d] / cnt
                                 out[i, d] += (wc[i, d] - wbar) * sc + (wbar - w0[i, d]) * st_
         if par[SLIP_JUMP] != 0.0:
-            jump = 2.0 / math.sqrt(h) if n == 0 else 1.0 / math.sqrt(t)
+            # w0 / sqrt(t) of an initial slip, as its mean over the step (all stages): the
+            # impulse of the singular start-up force is then exact on every step
+            tn = n * h
+            jump = 2.0 * _sqrt_gap(tn + h, tn) / h
             for i in range(nb):
                 for d in range(3):
                     out[i, d] += w0[i, d] * jump
@@ -265,6 +268,19 @@ def build(st: Structure):
         sn = slot(n, L)
         sm = slot(n - 1, L)
         if EXPO:
+            K = olam.shape[0]
+            Z = np.empty((K, nb, 3))         # int_0^{t-h} e^{-lam_k (t - t')} G_j(t') dt'
+            for k in range(K):
+                lam = olam[k]
+                if first:
+                    e1 = math.exp(-lam * h)
+                    part = 0.0
+                else:
+                    e1 = math.exp(-lam * tau)
+                    part = 0.5 * (math.exp(-lam * h) - e1) / lam
+                for j in range(nb):
+                    for d in range(3):
+                        Z[k, j, d] = e1 * oS[k, j, d] + (ghist[sn, j, d] + ghist[sm, j, d]) * part
             for i in range(nb):
                 for j in range(nb):
                     if i == j:
@@ -272,41 +288,25 @@ def build(st: Structure):
                     rx = pos[i, 0] - pos[j, 0]
                     ry = pos[i, 1] - pos[j, 1]
                     rz = pos[i, 2] - pos[j, 2]
-                    r = math.sqrt(rx * rx + ry * ry + rz * rz)
-                    x = (math.log(r) - par[R_LN0]) / par[R_DLN]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    x = (0.5 * math.log(r2) - par[R_LN0]) / par[R_DLN]
                     ix = min(max(int(x), 0), cp.shape[0] - 2)
                     fr = min(max(x - ix, 0.0), 1.0)
                     zx = 0.0
                     zy = 0.0
                     zz = 0.0
-                    px = 0.0
-                    py = 0.0
-                    pz = 0.0
-                    for k in range(olam.shape[0]):
-                        lam = olam[k]
-                        if first:
-                            e1 = math.exp(-lam * h)
-                            gx = e1 * oS[k, j, 0]
-                            gy = e1 * oS[k, j, 1]
-                            gz = e1 * oS[k, j, 2]
-                        else:
-                            e1 = math.exp(-lam * tau)
-                            part = 0.5 * (math.exp(-lam * h) - e1) / lam
-                            gx = e1 * oS[k, j, 0] + (ghist[sn, j, 0] + ghist[sm, j, 0]) * part
-                            gy = e1 * oS[k, j, 1] + (ghist[sn, j, 1] + ghist[sm, j, 1]) * part
-                            gz = e1 * oS[k, j, 2] + (ghist[sn, j, 2] + ghist[sm, j, 2]) * part
+                    proj = 0.0
+                    for k in range(K):
                         cpk = (1.0 - fr) * cp[ix, k] + fr * cp[ix + 1, k]
                         cqk = (1.0 - fr) * cq[ix, k] + fr * cq[ix + 1, k]
-                        zx += cpk * gx
-                        zy += cpk * gy
-                        zz += cpk * gz
-                        proj = cqk * (rx * gx + ry * gy + rz * gz) / (r * r)
-                        px += proj * rx
-                        py += proj * ry
-                        pz += proj * rz
-                    out[i, 0] += scale * (zx - px)
-                    out[i, 1] += scale * (zy - py)
-                    out[i, 2] += scale * (zz - pz)
+                        zx += cpk * Z[k, j, 0]
+                        zy += cpk * Z[k, j, 1]
+                        zz += cpk * Z[k, j, 2]
+                        proj += cqk * (rx * Z[k, j, 0] + ry * Z[k, j, 1] + rz * Z[k, j, 2])
+                    proj /= r2
+                    out[i, 0] += scale * (zx - proj * rx)
+                    out[i, 1] += scale * (zy - proj * ry)
+                    out[i, 2] += scale * (zz - proj * rz)
             return
         m0 = 0
         if WINDOWED:
