@@ -60,7 +60,7 @@ def _run(args: argparse.Namespace) -> int:
 
         raise InputError("--workers", f"must be >= 0, got {args.workers}")
     report = run_campaign(spec, args.workers, shard, args.max_tasks, args.time_limit,
-                          quiet=args.quiet, comm=comm)
+                          quiet=args.quiet, comm=comm, retry_failed=args.retry_failed)
     if comm is None or comm.Get_rank() == 0:
         print(report.line())
     return 0
@@ -107,6 +107,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-tasks", type=int, default=None, help="run at most this many tasks")
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                    help="stop handing out tasks after this many seconds")
+    p.add_argument("--retry-failed", action="store_true", help="run the failed tasks again "
+                   "(their results are moved to <dir>/retried/, not deleted)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=_run)
 

@@ -67,6 +67,19 @@ def done_summaries(scan: ledger.Scan) -> dict[str, dict[str, Any]]:
                   "runtime": r.runtime} for tid, r in scan.records.items()}
 
 
+def _check_implemented(plan: Plan) -> None:
+    """A declared but unimplemented solver stops the run (exit 3) instead of filling the
+    ledger with failed results that would outlive the solver's arrival."""
+    from swimhpc.errors import NotImplementedSolverError
+    from swimhpc.solvers.registry import solver_spec
+
+    solvers = {json.loads(t.scene_json)["solver"] for t in plan.tasks[:1]}
+    for name in solvers:
+        if not solver_spec(name).implemented:
+            raise NotImplementedSolverError(f"solver '{name}' is declared but not implemented "
+                                            "yet: nothing was run")
+
+
 @dataclass
 class RunReport:
     planned: int
@@ -88,7 +101,7 @@ class RunReport:
 
 def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[int, int] | None
                  = None, max_tasks: int | None = None, time_limit: float | None = None,
-                 quiet: bool = False, comm=None) -> RunReport:
+                 quiet: bool = False, comm=None, retry_failed: bool = False) -> RunReport:
     from swimhpc.execution import local, mpi
 
     outdir = spec.outdir
@@ -99,6 +112,7 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
     try:
         scan = ledger.scan(outdir)
         plan = load_plan(spec, scan)  # bad input fails here, before anything is written
+        _check_implemented(plan)
     except BaseException:
         if comm is not None:  # let the waiting workers go
             from swimhpc.execution.mpi import release_workers
@@ -109,6 +123,12 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
     for tid in scan.corrupt:
         moved = ledger.quarantine(outdir, tid)
         print(f"swimhpc: corrupt result {tid} moved to {moved}; it runs again", file=sys.stderr)
+    if retry_failed:
+        planned = {t.id for t in plan.tasks}
+        for tid in [t for t, r in scan.records.items() if r.status == "failed" and t in planned]:
+            ledger.quarantine(outdir, tid, ledger.RETRIED)
+            del scan.records[tid]
+            scan.unindexed.pop(tid, None)
     if scan.unindexed:  # repair the index for files whose entry was lost
         writer = ledger.IndexWriter(outdir)
         for tid, rec in scan.unindexed.items():

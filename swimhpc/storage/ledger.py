@@ -9,6 +9,7 @@ Layout of a campaign's results folder::
                                                          a result file was written
     plan.json                the planned tasks (a cache for `status`), written atomically
     corrupt/                 unreadable result files, moved aside (never deleted)
+    retried/                 failed results moved aside by ``run --retry-failed``
 
 The result files are the truth; the index is a cache that makes `status` and `merge` fast
 without opening every file: an index entry counts only when its file exists with the recorded
@@ -30,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-TASKS, INDEX, CORRUPT, PLAN = "tasks", "index", "corrupt", "plan.json"
+TASKS, INDEX, CORRUPT, RETRIED, PLAN = "tasks", "index", "corrupt", "retried", "plan.json"
 STATUSES = ("ok", "failed", "unstable")
 SCALARS = ("v_n", "v_s", "Re", "St")
 
@@ -207,10 +208,10 @@ def _scan(outdir: Path, verify: bool, check_sizes: bool, log: bool) -> Scan:
     return out
 
 
-def quarantine(outdir: Path, tid: str) -> Path:
-    """Move a corrupt result aside (kept for inspection; the task runs again)."""
+def quarantine(outdir: Path, tid: str, folder: str = CORRUPT) -> Path:
+    """Move a result aside (kept for inspection, never deleted; the task runs again)."""
     src = result_path(outdir, tid)
-    dst_dir = Path(outdir) / CORRUPT
+    dst_dir = Path(outdir) / folder
     dst_dir.mkdir(parents=True, exist_ok=True)
     dst = dst_dir / f"{tid}.{int(time.time() * 1e6)}.nc"
     os.replace(src, dst)

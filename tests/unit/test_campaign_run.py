@@ -247,3 +247,59 @@ def test_accuracy_campaign_with_series(tmp_path):
     errors = [float(line.split(",")[3]) for line in table[1:]]
     assert errors[-1] == 0.0 and errors[0] > errors[1] > errors[2] > 0  # converges to 512
     assert (tmp_path / "p" / "accuracy_accuracy_steps.png").exists()
+
+
+def test_retry_failed_moves_failed_results_aside(tmp_path, monkeypatch):
+    campaign = write_campaign(tmp_path)
+    monkeypatch.setenv(ENV, json.dumps([{"where": {"zeta2": 2.0}, "fault": "raise"}]))
+    assert _run(campaign, workers=2).counts["failed"] == 7
+    monkeypatch.delenv(ENV)
+    assert _run(campaign, workers=2).ran == 0  # failed is a result
+    rep = _run(campaign, workers=2, retry_failed=True)
+    assert rep.ran == 7 and rep.counts["ok"] == 7
+    assert len(list((tmp_path / "out" / "retried").iterdir())) == 7
+
+
+def test_inline_scene_and_sedimentation_always(tmp_path, reference):
+    from swimhpc.scene.load import read_toml
+    import tomllib
+
+    scene = read_toml(SMALL.split('scene = "')[1].split('"')[0])
+    lines = ["[campaign]", 'name = "inline"', 'sedimentation = "always"', "",
+             '[set]', '"effects.gravity" = true', '"gravity.g" = 1.0', "",
+             "[axes.zeta2]", 'key = "two_drag.zeta2"', "values = [2.0, 6.0]", "",
+             "[output]", 'dir = "out"', ""]
+    for section, table in scene.items():
+        if isinstance(table, dict):
+            lines.append(f"[scene.{section}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in table.items()]
+        else:  # top-level scene keys (solver, name) go before the first table
+            lines.insert(0, f"scene.{section} = {json.dumps(table)}")
+    text = "\n".join(lines)
+    tomllib.loads(text)
+    campaign = write_campaign(tmp_path, text)
+    plan = build_plan(load_campaign(campaign))
+    assert len(plan.stage("sedimentation")) == 2
+    _run(campaign, workers=1)
+    cube = cube_of(campaign)
+    ref = reference[1]
+    np.testing.assert_allclose(cube.v_s.values, ref.v_s.isel(U=0).sel(zeta2=[2.0, 6.0]).values)
+
+
+def test_unimplemented_solver_stops_before_writing(tmp_path):
+    from _campaign_fixtures import ROOT
+
+    text = f"""
+[campaign]
+scene = "{ROOT / 'campaigns' / 'scenes' / 'capsule.toml'}"
+[axes.U]
+key = "shaking.amplitude"
+values = [1.0, 2.0]
+[output]
+dir = "out"
+"""
+    campaign = write_campaign(tmp_path, text)
+    r = cli("run", str(campaign))
+    assert r.returncode == 3 and "not implemented" in r.stderr
+    assert not (tmp_path / "out").exists()
+    assert cli("plan", str(campaign)).returncode == 0
