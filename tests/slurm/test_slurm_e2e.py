@@ -1,7 +1,7 @@
 """End to end against a real Slurm (CI: the one-node cluster of .ci/slurm): the quickstart
 campaign through the single job, the job array (with folded shards) and the self-resubmitting
 chain (walltime 1 minute: it must resubmit at least twice), each followed by the merge job;
-the cube is identical to a local run. A USR1 drain and a hard ``scancel`` in the middle of a
+the cube is identical to a local run; the single job also with the venv's mpiexec. A USR1 drain and a hard ``scancel`` in the middle of a
 job, each followed by a resubmission, lose nothing. Every wait is bounded.
 
 The campaign and its results live in a folder whose name has spaces and quotes. Tasks are
@@ -160,10 +160,11 @@ def finish(jobs: dict[str, str], campaign: Path, outdir: Path, reference: Path,
     return states
 
 
-def test_single_job(tmp_path, reference):
+@pytest.mark.parametrize("launcher", ["srun", "mpiexec"])
+def test_single_job(tmp_path, reference, launcher):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    jobs = submit(profile(tmp_path), campaign, "single")
+    jobs = submit(profile(tmp_path, launcher=f'"{launcher}"'), campaign, "single")
     states = finish(jobs, campaign, outdir, reference, 300)
     assert states[jobs["single"]] == "COMPLETED"
     log = logs_of(outdir)
