@@ -140,3 +140,28 @@ def test_refined_cost_model_uses_measured_runtimes(tmp_path):
     assert refined.calibration.measured == 5
     assert refined.tasks[-1].predicted_s == pytest.approx(10 * plan.tasks[-1].predicted_s)
     assert "refined from 5" in refined.summary()["cost_model"]
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.integers(1, 500).map(lambda i: i / 10), min_size=1, max_size=5, unique=True),
+       st.lists(st.sampled_from([1.0, 2.0, 4.0, 8.0, 11.0]), min_size=1, max_size=4,
+                unique=True),
+       st.booleans())
+def test_plan_ids_are_stable_unique_and_grid_sized(tmp_path_factory, us, zetas, zipped):
+    text = SMALL.replace("logspace = { start = 0.5, stop = 20.0, num = 6 }",
+                         f"values = {us!r}").replace("[2.0, 6.0, 10.0]", f"{zetas!r}")
+    n = min(len(us), len(zetas)) if zipped else len(us) * len(zetas)
+    if zipped:
+        text = text.replace(f"values = {us!r}", f"values = {us[:n]!r}").replace(
+            f"{zetas!r}", f"{zetas[:n]!r}") + '\n[grid]\ndims = [["U", "zeta2"]]\n'
+    campaign = write_campaign(tmp_path_factory.mktemp("p"), text)
+    a, b = (build_plan(load_campaign(campaign)) for _ in range(2))
+    ids = [t.id for t in a.tasks]
+    assert ids == [t.id for t in b.tasks] and len(set(ids)) == len(ids)
+    assert len(a.stage("shaking")) == n
+    assert len(a.stage("sedimentation")) == len(set(zetas[:n] if zipped else zetas))
+    assert sorted(a.cells.values()) == sorted(set(a.cells.values()))  # one task per cell
