@@ -140,13 +140,20 @@ fi
 
 next=
 if [ "$link" -lt "$max_links" ]; then
-    next=$(sbatch --parsable --dependency="afterany:$SLURM_JOB_ID" --output='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs/%x-%j.out' \
-        "$SWIMHPC_SCRIPTS/chain.sbatch" "$((link + 1))" "$merge_job")
-    next=${next%%;*}
-    log "chain link $link: queued link $((link + 1)) as job $next (afterany:$SLURM_JOB_ID)"
-    if [ -n "$merge_job" ]; then
-        scontrol update JobId="$merge_job" Dependency="afterok:$next"
-        log "merge job $merge_job now waits for job $next (afterok)"
+    if next=$(sbatch --parsable --dependency="afterany:$SLURM_JOB_ID" --output='/fake/My Project/it'"'"'s "quoted" $HOME `x`/runs/quick start/slurm/logs/%x-%j.out' \
+            "$SWIMHPC_SCRIPTS/chain.sbatch" "$((link + 1))" "$merge_job"); then
+        next=${next%%;*}
+        log "chain link $link: queued link $((link + 1)) as job $next (afterany:$SLURM_JOB_ID)"
+    else  # e.g. a limit on queued jobs: this link still works, and ends the chain
+        next=
+        log "chain link $link: could not queue a successor; this link is the last"
+    fi
+    if [ -n "$next" ] && [ -n "$merge_job" ]; then
+        if scontrol update JobId="$merge_job" Dependency="afterok:$next"; then
+            log "merge job $merge_job now waits for job $next (afterok)"
+        else
+            log "could not point merge job $merge_job at job $next (cancelled?): merge by hand"
+        fi
     fi
 else
     log "chain link $link is the last one allowed ([chain].max_resubmissions = $max_links)"
