@@ -51,12 +51,31 @@ def ignore_stop_signals() -> None:
 
 
 class Progress:
-    """Prints ``done/total, failures, rate, ETA`` at most every ``every`` seconds."""
+    """Prints ``done/total, failures, rate, ETA`` at most every ``every`` seconds.
+
+    With ``watch(scheduler, workers)`` the ETA comes from the predicted cost left, scaled by
+    the measured pace (elapsed / predicted cost done); before the first task finishes it is
+    the a-priori prediction over the workers. Otherwise it is the remaining count over the rate.
+    """
 
     def __init__(self, total: int, every: float = 2.0, stream=sys.stderr, quiet=False):
         self.total, self.every, self.stream, self.quiet = total, every, stream, quiet
         self.start = self.last = time.monotonic()
         self.counts = {"ok": 0, "failed": 0, "unstable": 0}
+        self._sched, self._workers, self._predicted0 = None, 1, 0.0
+
+    def watch(self, sched, workers: int) -> "Progress":
+        self._sched, self._workers = sched, max(1, workers)
+        self._predicted0 = sched.predicted_left
+        return self
+
+    def eta(self, elapsed: float) -> float:
+        if self._sched is not None and self._predicted0 > 0:
+            left = max(self._sched.predicted_left, 0.0)
+            done = self._predicted0 - left
+            return left * elapsed / done if done > 0 else left / self._workers
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        return (self.total - self.done) / rate if rate > 0 else float("inf")
 
     @property
     def done(self) -> int:
@@ -76,8 +95,7 @@ class Progress:
     def line(self) -> str:
         elapsed = time.monotonic() - self.start
         rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = self.total - self.done
-        eta = left / rate if rate > 0 else float("inf")
+        eta = self.eta(elapsed) if self.done < self.total else 0.0
         eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if eta != float("inf") else "?"
         return (f"[swimhpc] {self.done}/{self.total} tasks  ok {self.counts['ok']}  failed "
                 f"{self.counts['failed']}  unstable {self.counts['unstable']}  "

@@ -151,12 +151,12 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
     stop = StopFlag(time_limit).install()
     try:
         if comm is not None:
-            mpi.master(comm, sched, outdir, stop, progress)
+            mpi.master(comm, sched, outdir, stop, progress.watch(sched, comm.Get_size() - 1))
         elif workers == 0:
-            local.run_inprocess(sched, outdir, stop, progress)
+            local.run_inprocess(sched, outdir, stop, progress.watch(sched, 1))
         else:
             n = min(workers or local.default_workers(), max(1, len(todo)))
-            local.run_pool(sched, outdir, n, stop, progress)
+            local.run_pool(sched, outdir, n, stop, progress.watch(sched, n))
     finally:
         stop.restore()
     progress.maybe_print(force=True)
