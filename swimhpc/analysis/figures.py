@@ -37,6 +37,13 @@ def _label(cube, name: str) -> str:
     return f"{name} ({sets})" if sets and sets != name else name
 
 
+def _save(fig, plt, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _reduce(cube, keep: list[str]):
     """Select the first index of every dim not kept (noted in the title)."""
     sel = {d: 0 for d in cube[VAR].dims if d not in keep}
@@ -77,11 +84,7 @@ def plot_1d(cube, out: Path, plt) -> Path:
                  + (f"\n({note})" if note else ""), fontsize=9)
     if second:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / f"{cube.attrs.get('campaign', 'cube')}_1d_{x}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, plt, out / f"{cube.attrs.get('campaign', 'cube')}_1d_{x}.png")
 
 
 def plot_2d(cube, out: Path, plt) -> Path:
@@ -112,11 +115,7 @@ def plot_2d(cube, out: Path, plt) -> Path:
     ax.set_title(f"{cube.attrs.get('campaign', '')}: phase diagram"
                  + (f" ({bad} cells not ok)" if bad else "") + (f"\n({note})" if note else ""),
                  fontsize=9)
-    fig.tight_layout()
-    path = out / f"{cube.attrs.get('campaign', 'cube')}_phase_{x}_{y}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, plt, out / f"{cube.attrs.get('campaign', 'cube')}_phase_{x}_{y}.png")
 
 
 def plot_accuracy(cube, axis: str, out: Path, plt) -> tuple[Path, Path]:
@@ -141,10 +140,7 @@ def plot_accuracy(cube, axis: str, out: Path, plt) -> tuple[Path, Path]:
     ax.set_ylabel(f"|v_n - v_n({axis} = {sub[axis].values[ref]:g})|")
     ax.set_title(f"accuracy against cost along {axis}" + (f"\n({note})" if note else ""),
                  fontsize=9)
-    fig.tight_layout()
-    path = out / f"{cube.attrs.get('campaign', 'cube')}_accuracy_{axis}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    path = _save(fig, plt, out / f"{cube.attrs.get('campaign', 'cube')}_accuracy_{axis}.png")
     table = out / f"accuracy_{axis}.csv"
     with open(table, "w", newline="") as fh:
         w = csv.writer(fh)

@@ -38,11 +38,14 @@ class Scheduler:
             self.total += 1
             self.predicted_left += task.predicted_s
             self._predicted[task.id] = task.predicted_s
-            missing = [d for d in task.depends if d not in self.done]
-            if missing:
-                self._waiting.setdefault(missing[0], []).append((rank, task))
-            else:
-                self._release(rank, task)
+            self._wait_or_release(rank, task)
+
+    def _wait_or_release(self, rank: int, task: Task) -> None:
+        missing = [d for d in task.depends if d not in self.done]
+        if missing:
+            self._waiting.setdefault(missing[0], []).append((rank, task))
+        else:
+            self._release(rank, task)
 
     def _release(self, rank: int, task: Task) -> None:
         v_s = None
@@ -85,11 +88,7 @@ class Scheduler:
             self.in_flight -= 1
         self.predicted_left -= self._predicted.get(tid, 0.0)
         for rank, task in self._waiting.pop(tid, []):
-            missing = [d for d in task.depends if d not in self.done]
-            if missing:
-                self._waiting.setdefault(missing[0], []).append((rank, task))
-            else:
-                self._release(rank, task)
+            self._wait_or_release(rank, task)
 
     def give_back(self, payload: dict[str, Any], died: bool) -> bool:
         """Return an unfinished task; ``died``: its process died running it. Returns False
