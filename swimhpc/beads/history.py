@@ -87,3 +87,25 @@ def oseen_exponentials(h: float, t_end: float, terms: int, nu: float, r_min: flo
     err = float(np.max(np.abs(E @ coef - rhs) / np.concatenate([scale, scale])))
     dlnr = (math.log(r_max) - math.log(r_min)) / (RADIAL_POINTS - 1)
     return lam, math.log(r_min), dlnr, cp, cq, err
+
+
+def stage_weights(lam: np.ndarray, coef: np.ndarray, h: float, c) -> np.ndarray:
+    """Per-stage weights of the Markovian accumulators (ns + 1, K, 2).
+
+    Row s < ns (stage time t_n + c_s h): (coef e1, coef part) with, on the first stage (the
+    accumulators still hold S(t_{n-1})), e1 = e^{-lam h}, part = 0, and on later stages
+    (S(t_n)) e1 = e^{-lam c_s h}, part = (e^{-lam h} - e1)/lam -- the integral of the
+    history up to t - h. Row ns: the step update (e^{-lam h}, (1 - e^{-lam h})/lam)."""
+    c = np.asarray(c, dtype=float)
+    out = np.zeros((len(c) + 1, len(lam), 2))
+    eh = np.exp(-lam * h)
+    for s, cs in enumerate(c):
+        if s == 0:
+            out[s, :, 0] = coef * eh
+        else:
+            e1 = np.exp(-lam * cs * h)
+            out[s, :, 0] = coef * e1
+            out[s, :, 1] = coef * (eh - e1) / lam
+    out[-1, :, 0] = eh
+    out[-1, :, 1] = -np.expm1(-lam * h) / lam
+    return out

@@ -178,12 +178,13 @@ def build(st: Structure):
         return m % length
 
     @numba.njit
-    def basset_history(n, tau, first, par, whist, w0, bS, blam, bcoef, tail, out):
+    def basset_history(n, tau, stage, par, whist, w0, bS, bW, tail, out):
         """I_i = int_0^{t-h} w' / sqrt(t - tau) (+ jump), t = t_n + tau.
 
         On the first stage the accumulators hold S(t_{n-1}); on later stages push_history has
         advanced them to S(t_n), and Z = e^{-lam tau} S(t_n) + g (e^{-lam h} - e^{-lam tau})/lam
         is the same integral."""
+        first = stage == 0
         h = par[DT]
         t = n * h + tau
         out[:] = 0.0
@@ -191,20 +192,19 @@ def build(st: Structure):
         L = whist.shape[0]
         if n >= 1:
             if EXPO:
-                for k in range(blam.shape[0]):
-                    lam = blam[k]
-                    if first:
-                        e1 = math.exp(-lam * h)
-                        for i in range(nb):
-                            for d in range(3):
-                                out[i, d] += bcoef[k] * e1 * bS[k, i, d]
-                    else:
-                        e1 = math.exp(-lam * tau)
-                        part = (math.exp(-lam * h) - e1) / lam
-                        for i in range(nb):
-                            for d in range(3):
-                                gl = (whist[slot(n, L), i, d] - whist[slot(n - 1, L), i, d]) / h
-                                out[i, d] += bcoef[k] * (e1 * bS[k, i, d] + gl * part)
+                # bW[stage, k] = (c_k e1_k, c_k part_k), precomputed (history.stage_weights)
+                gsum = 0.0
+                for k in range(bW.shape[1]):
+                    gsum += bW[stage, k, 1]
+                for i in range(nb):
+                    for d in range(3):
+                        acc_ = 0.0
+                        for k in range(bW.shape[1]):
+                            acc_ += bW[stage, k, 0] * bS[k, i, d]
+                        if not first:
+                            acc_ += gsum * (whist[slot(n, L), i, d]
+                                            - whist[slot(n - 1, L), i, d]) / h
+                        out[i, d] += acc_
             elif not first:
                 wpart = 2.0 * _sqrt_gap(h + tau, h) / h
                 for i in range(nb):
@@ -254,8 +254,9 @@ def build(st: Structure):
         out_i[2] += scale * (P * gz - Q * proj * rz)
 
     @numba.njit
-    def oseen_history(n, tau, first, par, pos, ghist, phist, oS, olam, cp, cq, tail, out):
+    def oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, out):
         """d_i^hist = -(1/rho_f) sum_j int_0^{t-h} H(r_ij, t - t') G_j(t') dt'."""
+        first = stage == 0
         h = par[DT]
         nu = par[NU]
         t = par[T0] + n * h + tau
@@ -268,16 +269,11 @@ def build(st: Structure):
         sn = slot(n, L)
         sm = slot(n - 1, L)
         if EXPO:
-            K = olam.shape[0]
+            K = oW.shape[1]
             Z = np.empty((K, nb, 3))         # int_0^{t-h} e^{-lam_k (t - t')} G_j(t') dt'
             for k in range(K):
-                lam = olam[k]
-                if first:
-                    e1 = math.exp(-lam * h)
-                    part = 0.0
-                else:
-                    e1 = math.exp(-lam * tau)
-                    part = 0.5 * (math.exp(-lam * h) - e1) / lam
+                e1 = oW[stage, k, 0]
+                part = 0.5 * oW[stage, k, 1]
                 for j in range(nb):
                     for d in range(3):
                         Z[k, j, d] = e1 * oS[k, j, d] + (ghist[sn, j, d] + ghist[sm, j, d]) * part
@@ -373,10 +369,10 @@ def build(st: Structure):
                 _add_tensor_block(M, i, j, a, c, rx / r, ry / r, rz / r, 1.0)
 
     @numba.njit
-    def evaluate(n, tau, first, pos, vel, mass, pairs, par, hist, fits, work, acc, G, w):
-        """Accelerations, forces F^(1) and slips at t = t_n + tau."""
+    def evaluate(n, tau, stage, pos, vel, mass, pairs, par, hist, fits, work, acc, G, w):
+        """Accelerations, forces F^(1) and slips at t = t_n + tau (RK stage ``stage``)."""
         whist, ghist, phist, w0, bS, oS, tail = hist
-        blam, bcoef, olam, cp, cq = fits
+        bW, oW, cp, cq = fits
         FP, Ib, dh, M, M2, rhs = work
         h = par[DT]
         t = par[T0] + n * h + tau
@@ -388,9 +384,9 @@ def build(st: Structure):
         f0 = par[M_F] * du0 if FLUID_ACC else 0.0
         zeta = par[ZETA] if DRAG else 0.0
         if BASSET:
-            basset_history(n, tau, first, par, whist, w0, bS, blam, bcoef, tail, Ib)
+            basset_history(n, tau, stage, par, whist, w0, bS, bW, tail, Ib)
         if DYN:
-            oseen_history(n, tau, first, par, pos, ghist, phist, oS, olam, cp, cq, tail, dh)
+            oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, dh)
         nb = pos.shape[0]
         for i in range(nb):
             for d in range(3):
@@ -490,7 +486,7 @@ def build(st: Structure):
     def push_history(n, par, hist, fits, pos, G, w):
         """Store the samples of t_n; update Markovian accumulators / tail means to t_n."""
         whist, ghist, phist, w0, bS, oS, tail = hist
-        blam, bcoef, olam, cp, cq = fits
+        bW, oW, cp, cq = fits
         h = par[DT]
         L = whist.shape[0] if BASSET else ghist.shape[0]
         s = slot(n, L)
@@ -506,22 +502,23 @@ def build(st: Structure):
             return
         sm = slot(n - 1, L)
         if EXPO:
+            last = bW.shape[0] - 1 if BASSET else oW.shape[0] - 1
             if BASSET:
-                for k in range(blam.shape[0]):
-                    e = math.exp(-blam[k] * h)
-                    part = (1.0 - e) / blam[k]
+                for k in range(bW.shape[1]):
+                    e = bW[last, k, 0]
+                    part = bW[last, k, 1] / h
                     for i in range(w.shape[0]):
                         for d in range(3):
-                            bS[k, i, d] = e * bS[k, i, d] + part * (
-                                whist[s, i, d] - whist[sm, i, d]) / h
+                            bS[k, i, d] = e * bS[k, i, d] + part * (whist[s, i, d]
+                                                                    - whist[sm, i, d])
             if DYN:
-                for k in range(olam.shape[0]):
-                    e = math.exp(-olam[k] * h)
-                    part = (1.0 - e) / olam[k]
+                for k in range(oW.shape[1]):
+                    e = oW[last, k, 0]
+                    part = 0.5 * oW[last, k, 1]
                     for i in range(G.shape[0]):
                         for d in range(3):
-                            oS[k, i, d] = e * oS[k, i, d] + part * 0.5 * (
-                                ghist[s, i, d] + ghist[sm, i, d])
+                            oS[k, i, d] = e * oS[k, i, d] + part * (ghist[s, i, d]
+                                                                    + ghist[sm, i, d])
 
     @numba.njit
     def advance_tail(n, par, hist):
@@ -591,7 +588,7 @@ def build(st: Structure):
                     if rk_a[s, j] != 0.0:
                         ypos += (h * rk_a[s, j]) * stages[j, :, 0:3]
                         yvel += (h * rk_a[s, j]) * stages[j, :, 3:6]
-                evaluate(n, rk_c[s] * h, s == 0, ypos, yvel, mass, pairs, par, hist, fits, work,
+                evaluate(n, rk_c[s] * h, s, ypos, yvel, mass, pairs, par, hist, fits, work,
                          acc, G, w)
                 stages[s, :, 0:3] = yvel
                 stages[s, :, 3:6] = acc

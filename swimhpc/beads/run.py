@@ -170,11 +170,13 @@ def integrate(scene, model: AssembledModel | None = None):
     hist = (w_samples, g_samples, _buffer(buf, "position_history", _EMPTY3),
             _buffer(buf, "initial_slip", _EMPTY2), w_memory, g_memory,
             _buffer(buf, "tail_mean", _EMPTY3))
-    fitargs = (fit["blam"], fit["bcoef"], fit["olam"], fit["cp"], fit["cq"])
+    a, b, c = (np.asarray(x, dtype=float) for x in TABLEAUX[num["integrator"]])
+    fitargs = (history.stage_weights(fit["blam"], fit["bcoef"], dt, c),
+               history.stage_weights(fit["olam"], np.ones_like(fit["olam"]), dt, c),
+               fit["cp"], fit["cq"])
     work = (buf["forces"], _buffer(buf, "basset_integral", _EMPTY2),
             _buffer(buf, "disturbance", _EMPTY2), _buffer(buf, "hydro_matrix", _EMPTY2),
             _buffer(buf, "hydro_system", _EMPTY2), buf["rhs"])
-    a, b, c = (np.asarray(x, dtype=float) for x in TABLEAUX[num["integrator"]])
     every = decimation(declare.steps_per_period(scene), scene.output["samples_per_period"])
     n_rec = n_steps // every + 1
     rec_t, rec_y, rec_e = np.zeros(n_rec), np.zeros(n_rec), np.zeros(n_rec)
