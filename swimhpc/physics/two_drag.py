@@ -81,7 +81,8 @@ def gauss_legendre(stages: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     b = np.empty(stages)
     for j in range(stages):
         others = np.delete(c, j)
-        lj = np.polynomial.Polynomial.fromroots(others) / np.prod(c[j] - others)
+        lj = (np.polynomial.Polynomial.fromroots(others) / np.prod(c[j] - others)
+              if stages > 1 else np.polynomial.Polynomial([1.0]))
         integral = lj.integ()
         b[j] = integral(1.0) - integral(0.0)
         A[:, j] = integral(c) - integral(0.0)

@@ -114,3 +114,11 @@ def test_gauss_legendre_order_is_measured():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert errs[-1] < 1e-6
+
+
+@pytest.mark.parametrize("stages", [1, 2, 3, 4, 6])
+def test_every_stage_count_converges(stages):
+    """s = 1 (implicit midpoint) to 6 all reach the closed form (1e-6 with 4000 steps)."""
+    args = (3.0, 1.0, 2.0, 1.0, 1.0, 2 * math.pi)
+    v = td.integrate_periodic(*args, steps_per_half=4000, stages=stages).v_n
+    assert v == pytest.approx(td.mean_velocity(*args), rel=1e-6)
