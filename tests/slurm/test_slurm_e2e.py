@@ -11,6 +11,7 @@ needs jobs that outlive their walltime or an interruption.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -26,9 +27,24 @@ from conftest import ROOT, SITES  # tests/slurm/conftest.py
 
 pytestmark = [pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
 
-# 25 of the 546 quickstart tasks (zeta2 = 1) sleep 3 s before they run (~50 s of work in all
-# on 2 workers: more than two 1-minute chain links can do)
-SLOW = json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0}, "fault": "sleep:3"}])
+
+@functools.cache
+def quickstart_plan() -> dict:
+    proc = subprocess.run([sys.executable, "-m", "swimhpc.cli", "plan", "--json",
+                           str(ROOT / "campaigns" / "quickstart.toml")], capture_output=True,
+                          text=True, timeout=120, check=True)
+    return json.loads(proc.stdout)
+
+
+def slow_faults() -> str:
+    """The tasks at zeta2 = 1 (one per value of the other axis) sleep before they run: about
+    100 s of sleep in all, ~50 s on 2 workers, more than two 1-minute chain links can do."""
+    dims = quickstart_plan()["cube"]["dims"]
+    assert set(dims) == {"U_over_v_s", "zeta2"}, dims
+    return json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0},
+                        "fault": f"sleep:{100 / dims['U_over_v_s']:.2f}"}])
+
+
 TERMINAL = ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL", "OUT_OF_MEMORY",
             "PREEMPTED", "DEADLINE", "BOOT_FAIL")
 AWKWARD = "proj with spaces/it's \"quoted\""
@@ -190,9 +206,9 @@ def test_job_array_with_folded_shards(tmp_path, reference):
 def test_chain_resubmits_until_complete(tmp_path, reference):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-20 s of the ~50 s
+    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-20 s of the ~60 s
     prof = profile(tmp_path, time='"1"', signal_lead_s="45", max_resubmissions="8")
-    jobs = submit(prof, campaign, "chain", env={"SWIMHPC_TEST_FAULTS": SLOW})
+    jobs = submit(prof, campaign, "chain", env={"SWIMHPC_TEST_FAULTS": slow_faults()})
     finish(jobs, campaign, outdir, reference, 420)
     logs = sorted((outdir / "slurm" / "logs").glob("swimhpc-quickstart-chain-*.out"))
     worked = [f for f in logs if "swimhpc run exited" in f.read_text()]
@@ -209,7 +225,7 @@ def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
     prof = profile(tmp_path)
-    slow = {"SWIMHPC_TEST_FAULTS": SLOW, "SWIMHPC_DRAIN_GRACE_S": "3"}
+    slow = {"SWIMHPC_TEST_FAULTS": slow_faults(), "SWIMHPC_DRAIN_GRACE_S": "3"}
 
     # 1. USR1 to the batch shell (what --signal=B:USR1@N does): the runner drains, exits 0,
     #    the job exits 3 (incomplete), and the merge job is dropped
@@ -225,7 +241,8 @@ def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     st = status(campaign)
     assert not st["complete"] and st["corrupt_results"] == 0, st
     drained = snapshot(outdir)
-    assert 30 <= len(drained) < 546
+    total = quickstart_plan()["tasks"]
+    assert 30 <= len(drained) < total
 
     # 2. a hard scancel in the middle of a job
     jobs = submit(prof, campaign, "single", env=slow)
@@ -243,5 +260,5 @@ def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     finish(jobs, campaign, outdir, reference, 300)
     final = snapshot(outdir)
     assert all(final[k] == v for k, v in cancelled.items())
-    assert len(final) == 546
+    assert len(final) == total
     assert f"already done {len(cancelled)}" in logs_of(outdir)
