@@ -278,9 +278,7 @@ def build(st: Structure):
                     for d in range(3):
                         Z[k, j, d] = e1 * oS[k, j, d] + (ghist[sn, j, d] + ghist[sm, j, d]) * part
             for i in range(nb):
-                for j in range(nb):
-                    if i == j:
-                        continue
+                for j in range(i + 1, nb):          # H(r) = H(-r): one table look-up per pair
                     rx = pos[i, 0] - pos[j, 0]
                     ry = pos[i, 1] - pos[j, 1]
                     rz = pos[i, 2] - pos[j, 2]
@@ -288,21 +286,33 @@ def build(st: Structure):
                     x = (0.5 * math.log(r2) - par[R_LN0]) / par[R_DLN]
                     ix = min(max(int(x), 0), cp.shape[0] - 2)
                     fr = min(max(x - ix, 0.0), 1.0)
-                    zx = 0.0
-                    zy = 0.0
-                    zz = 0.0
-                    proj = 0.0
+                    ax = 0.0    # sum_k cp_k Z_kj (flow at i) and sum_k cp_k Z_ki (flow at j)
+                    ay = 0.0
+                    az = 0.0
+                    bx = 0.0
+                    by = 0.0
+                    bz = 0.0
+                    pa = 0.0
+                    pb = 0.0
                     for k in range(K):
                         cpk = (1.0 - fr) * cp[ix, k] + fr * cp[ix + 1, k]
                         cqk = (1.0 - fr) * cq[ix, k] + fr * cq[ix + 1, k]
-                        zx += cpk * Z[k, j, 0]
-                        zy += cpk * Z[k, j, 1]
-                        zz += cpk * Z[k, j, 2]
-                        proj += cqk * (rx * Z[k, j, 0] + ry * Z[k, j, 1] + rz * Z[k, j, 2])
-                    proj /= r2
-                    out[i, 0] += scale * (zx - proj * rx)
-                    out[i, 1] += scale * (zy - proj * ry)
-                    out[i, 2] += scale * (zz - proj * rz)
+                        ax += cpk * Z[k, j, 0]
+                        ay += cpk * Z[k, j, 1]
+                        az += cpk * Z[k, j, 2]
+                        bx += cpk * Z[k, i, 0]
+                        by += cpk * Z[k, i, 1]
+                        bz += cpk * Z[k, i, 2]
+                        pa += cqk * (rx * Z[k, j, 0] + ry * Z[k, j, 1] + rz * Z[k, j, 2])
+                        pb += cqk * (rx * Z[k, i, 0] + ry * Z[k, i, 1] + rz * Z[k, i, 2])
+                    pa /= r2
+                    pb /= r2
+                    out[i, 0] += scale * (ax - pa * rx)
+                    out[i, 1] += scale * (ay - pa * ry)
+                    out[i, 2] += scale * (az - pa * rz)
+                    out[j, 0] += scale * (bx - pb * rx)
+                    out[j, 1] += scale * (by - pb * ry)
+                    out[j, 2] += scale * (bz - pb * rz)
             return
         m0 = 0
         if WINDOWED:
@@ -351,9 +361,7 @@ def build(st: Structure):
         M[:] = 0.0
         h = par[DT]
         for i in range(nb):
-            for j in range(nb):
-                if i == j:
-                    continue
+            for j in range(i + 1, nb):               # the tensors are even in r
                 rx = pos[i, 0] - pos[j, 0]
                 ry = pos[i, 1] - pos[j, 1]
                 rz = pos[i, 2] - pos[j, 2]
@@ -367,6 +375,7 @@ def build(st: Structure):
                     a = P / par[RHO_F]
                     c = -Q / par[RHO_F]
                 _add_tensor_block(M, i, j, a, c, rx / r, ry / r, rz / r, 1.0)
+                _add_tensor_block(M, j, i, a, c, rx / r, ry / r, rz / r, 1.0)
 
     @numba.njit
     def evaluate(n, tau, stage, pos, vel, mass, pairs, par, hist, fits, work, acc, G, w):
