@@ -121,23 +121,21 @@ def integral(r: float, s: float, nu: float) -> tuple[float, float]:
     return ap * c, aq * c
 
 
-def tensor(rvec, s: float, nu: float):
-    """The 3x3 tensor H(r, s) (numpy; for tests and analysis)."""
+def _as_tensor(coefficients, rvec, s: float, nu: float):
     import numpy as np
 
     rvec = np.asarray(rvec, dtype=float)
     r = float(np.linalg.norm(rvec))
-    p, q = kernel(r, s, nu)
+    a, c = coefficients(r, s, nu)
     rh = rvec / r
-    return p * np.eye(3) - q * np.outer(rh, rh)
+    return a * np.eye(3) - c * np.outer(rh, rh)
+
+
+def tensor(rvec, s: float, nu: float):
+    """The 3x3 tensor H(r, s) (numpy; for tests and analysis)."""
+    return _as_tensor(kernel, rvec, s, nu)
 
 
 def integrated_tensor(rvec, s: float, nu: float):
     """The 3x3 tensor int_0^s H(r, s') ds' (numpy)."""
-    import numpy as np
-
-    rvec = np.asarray(rvec, dtype=float)
-    r = float(np.linalg.norm(rvec))
-    P, Q = integral(r, s, nu)
-    rh = rvec / r
-    return P * np.eye(3) - Q * np.outer(rh, rh)
+    return _as_tensor(integral, rvec, s, nu)
