@@ -37,12 +37,14 @@ def quickstart_plan() -> dict:
 
 
 def slow_faults() -> str:
-    """The tasks at zeta2 = 1 (one per value of the other axis) sleep before they run: about
-    100 s of sleep in all, ~50 s on 2 workers, more than two 1-minute chain links can do."""
+    """The tasks at zeta2 = 1 and 1.5 (one per value of the other axis each) sleep before
+    they run: 80 s of sleep in all, ~40 s on 2 workers, more than two 1-minute chain links
+    can do; short sleeps keep the batch a worker finishes after a drain short."""
     dims = quickstart_plan()["cube"]["dims"]
     assert set(dims) == {"U_over_v_s", "zeta2"}, dims
-    return json.dumps([{"stage": "shaking", "where": {"zeta2": 1.0},
-                        "fault": f"sleep:{100 / dims['U_over_v_s']:.2f}"}])
+    sleep = f"sleep:{40 / dims['U_over_v_s']:.2f}"
+    return json.dumps([{"stage": "shaking", "where": {"zeta2": z}, "fault": sleep}
+                       for z in (1.0, 1.5)])
 
 
 TERMINAL = ("COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL", "OUT_OF_MEMORY",
@@ -206,8 +208,9 @@ def test_job_array_with_folded_shards(tmp_path, reference):
 def test_chain_resubmits_until_complete(tmp_path, reference):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    # walltime 1 minute, drain 45 s before it: each link dispatches ~10-20 s of the ~60 s
-    prof = profile(tmp_path, time='"1"', signal_lead_s="45", max_resubmissions="8")
+    # walltime 1 minute, drain 48 s before it: each link dispatches ~10 s (its last batch may
+    # run ~10-20 s more) of the ~40 s of work
+    prof = profile(tmp_path, time='"1"', signal_lead_s="48", max_resubmissions="8")
     jobs = submit(prof, campaign, "chain", env={"SWIMHPC_TEST_FAULTS": slow_faults()})
     finish(jobs, campaign, outdir, reference, 420)
     logs = sorted((outdir / "slurm" / "logs").glob("swimhpc-quickstart-chain-*.out"))
