@@ -178,3 +178,14 @@ def test_templates_live_in_the_repository():
     for kind in KINDS:
         head = (ROOT / "slurm" / f"{kind}.sbatch").read_text().splitlines()
         assert head[0] == "#!/bin/bash" and any(ln.startswith("#SBATCH --") for ln in head)
+
+
+def test_warmup_compiles_one_scene_per_solver():
+    from swimhpc.campaign.spec import load_campaign
+    from swimhpc.commands.slurm import warmup_scenes
+
+    scenes = warmup_scenes(load_campaign(ROOT / "campaigns" / "quickstart.toml"))
+    assert list(scenes) == ["two-drag"]  # the quickstart's only solver
+    proc = _cli("warmup", str(ROOT / "campaigns" / "quickstart.toml"))
+    assert proc.returncode == 0, proc.stderr
+    assert re.fullmatch(r"warmup \S+: two-drag in [0-9.]+ s \(status ok\)\n", proc.stdout)
