@@ -36,7 +36,8 @@ For Y small (nu s >> r^2) the closed forms cancel catastrophically; there the po
     phi_p = -pi^{-3/2} sum_{m>=1} (-1)^m 2m Y^{2m+1} / ((m-1)! (2m+1)),
     phi_q = -pi^{-3/2} sum_{m>=2} (-1)^m 2(m-1) Y^{2m+1} / ((m-1)! (2m+1))
 
-are used (Y < 1, 24 terms: truncation below 1e-20).
+are used (Y < 1, 24 terms: truncation below 1e-20). For Y > 6.5 (s << r^2/nu) the integrals
+are those of the dipole, -s/(4 pi r^3) and -3s/(4 pi r^3), to 1e-17.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ import numba
 PI32 = math.pi ** 1.5
 SERIES_Y = 1.0
 SERIES_TERMS = 24
+#: beyond this Y the closed forms reduce to the dipole's integral (relative error < 1e-17)
+FAR_Y = 6.5
 
 
 @numba.njit(cache=True, inline="always")
@@ -110,6 +113,10 @@ def integral(r: float, s: float, nu: float) -> tuple[float, float]:
     Y = r / math.sqrt(4.0 * nu * s)
     if Y < SERIES_Y:
         ap, aq = _series_alpha(Y)
+    elif Y > FAR_Y:
+        # erf = 1 and the exponentials are below 1e-17 relative: the dipole's integral
+        ef = 1.0 / (8.0 * math.pi * Y * Y)
+        ap, aq = -ef, -3.0 * ef
     else:
         e = math.exp(-Y * Y) / (4.0 * PI32 * Y)
         erf = math.erf(Y)

@@ -73,3 +73,12 @@ def test_window_of_one_period_misses_much_of_the_mean_interaction():
     P_window, _ = do.integral(r, 0.4, NU)
     P_inf, _ = do.integral(r, math.inf, NU)
     assert 0.3 < 1 - P_window / P_inf < 0.6
+
+
+def test_far_branch_is_the_dipole_integral():
+    r = 0.25
+    for f in (1 - 1e-9, 1 + 1e-9):
+        s = r * r / (4.0 * NU * (do.FAR_Y * f) ** 2)
+        P, Q = do.integral(r, s, NU)
+        assert P == pytest.approx(-s / (4 * math.pi * r ** 3), rel=1e-15)
+        assert Q == pytest.approx(-3 * s / (4 * math.pi * r ** 3), rel=1e-15)
