@@ -49,6 +49,12 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from swimhpc.execution.control import StopFlag
+
+    # First thing on every rank: a stop signal (Slurm's --signal may come early) drains the
+    # run instead of killing the process. The handlers stay installed until exit, so a late
+    # signal while shutting down is harmless too.
+    stop = StopFlag(args.time_limit).install()
     from swimhpc.execution.mpi import comm_world
     from swimhpc.execution.session import parse_shard, run_campaign
 
@@ -60,7 +66,8 @@ def _run(args: argparse.Namespace) -> int:
 
         raise InputError("--workers", f"must be >= 0, got {args.workers}")
     report = run_campaign(spec, args.workers, shard, args.max_tasks, args.time_limit,
-                          quiet=args.quiet, comm=comm, retry_failed=args.retry_failed)
+                          quiet=args.quiet, comm=comm, retry_failed=args.retry_failed,
+                          stop=stop)
     if comm is None or comm.Get_rank() == 0:
         print(report.line())
     return 0

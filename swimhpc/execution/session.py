@@ -101,7 +101,11 @@ class RunReport:
 
 def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[int, int] | None
                  = None, max_tasks: int | None = None, time_limit: float | None = None,
-                 quiet: bool = False, comm=None, retry_failed: bool = False) -> RunReport:
+                 quiet: bool = False, comm=None, retry_failed: bool = False,
+                 stop: StopFlag | None = None) -> RunReport:
+    """Run the pending tasks of a campaign. ``stop``: a flag installed by the caller (the CLI
+    installs it first thing, so that an early Slurm signal drains instead of killing); when
+    None, one is installed here and the previous handlers are restored afterwards."""
     from swimhpc.execution import local, mpi
 
     outdir = spec.outdir
@@ -148,7 +152,9 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
         todo = [t for t in todo if t.id in keep][:max_tasks] + shaking
     sched = Scheduler(todo, {tid: done[tid] for t in todo for tid in t.depends if tid in done})
     progress = Progress(len(todo), quiet=quiet)
-    stop = StopFlag(time_limit).install()
+    own_stop = stop is None
+    if own_stop:
+        stop = StopFlag(time_limit).install()
     try:
         if comm is not None:
             mpi.master(comm, sched, outdir, stop, progress.watch(sched, comm.Get_size() - 1))
@@ -158,7 +164,8 @@ def run_campaign(spec: CampaignSpec, workers: int | None = None, shard: tuple[in
             n = min(workers or local.default_workers(), max(1, len(todo)))
             local.run_pool(sched, outdir, n, stop, progress.watch(sched, n))
     finally:
-        stop.restore()
+        if own_stop:
+            stop.restore()
     progress.maybe_print(force=True)
     return RunReport(len(plan.tasks), len(plan.tasks) - len([t for t in plan.tasks
                                                              if t.id not in done]),

@@ -193,6 +193,29 @@ def test_sigterm_drains_and_exits_0(tmp_path):
     assert status(load_campaign(campaign))["complete"]
 
 
+def test_early_usr1_drains_before_any_task(tmp_path):
+    """A stop signal that arrives while `swimhpc run` is still starting (Slurm's --signal can
+    come early) drains the run: exit 0, nothing half-written, and a second run completes.
+    The parent ignores USR1 until Python installs its handler, as the Slurm templates do."""
+    campaign = write_campaign(tmp_path)
+    proc = subprocess.Popen(["bash", "-c", 'trap "" USR1; exec "$@"', "_", *SWIMHPC, "run",
+                             str(campaign), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGUSR1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGUSR1)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    out = tmp_path / "out"
+    if (out / "tasks").exists():
+        scan = ledger.scan(out)
+        assert set(scan.starts) == set(scan.records)
+        assert not [p for p in (out / "tasks").iterdir() if p.name.startswith(".")]
+    _run(campaign, workers=2)
+    assert status(load_campaign(campaign))["complete"]
+
+
 def test_plot_writes_pngs_and_crossings(reference, tmp_path):
     campaign, cube = reference
     r = cli("plot", str(campaign.parent / "out" / "cube.nc"), "--out", str(tmp_path / "p"))
