@@ -56,3 +56,19 @@ def test_sedimentation_against_the_paper(scenes_dir, name, density, paper, rel):
     if name == "ring":
         # the dynamic interaction builds up slowly: below the quasi-steady estimate
         assert abs(v_s) < abs(paper)
+
+
+def test_shaking_lifts_the_up_tetrahedron_and_sinks_the_down_one(scenes_dir):
+    """Fig. 3 of the paper, qualitatively: at U = 10 the shaking part v_n - v_s is positive for
+    the corner-up tetrahedron and negative for the corner-down one (measured over periods
+    10-20: +0.0165 and -0.0163 with v_s = -0.0309)."""
+    v_s, _ = sedimentation(_scene(scenes_dir, "tetrahedron_up", 20, 10))
+    shaking = {}
+    for orientation in ("up", "down"):
+        ds = swimhpc.simulate(_scene(scenes_dir, "tetrahedron_up", 20, 10,
+                                     **{"particle.orientation": orientation}))
+        shaking[orientation] = float(ds["v_n"]) - v_s
+    assert shaking["up"] > 0.3 * abs(v_s)
+    assert shaking["down"] < -0.3 * abs(v_s)
+    # the two orientations are mirror images of each other up to gravity
+    assert abs(shaking["up"] + shaking["down"]) < 0.1 * abs(shaking["up"])
