@@ -1,0 +1,334 @@
+#!/usr/bin/env python
+"""Reproduce the paper's bead-model figures from the reduced (CI) campaigns (issue 6).
+
+    .venv/bin/python docs/reproduce.py --run        # run + merge the reduced campaigns, then analyse
+    .venv/bin/python docs/reproduce.py              # analyse what is there (missing: "not run")
+    .venv/bin/python docs/reproduce.py --run --only fig3b_separation_ci sedimentation_ci
+
+Writes PNGs to docs/figures/paper/, every number to docs/figures/paper/results.json and the
+tables (markdown) to stdout. docs/REPRODUCTION.md quotes these numbers; each table row names
+the results.json key it comes from. The paper's values are written here only to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from swimhpc.analysis import paper  # noqa: E402
+
+CAMPAIGNS = ROOT / "campaigns" / "paper"
+RUNS = ROOT / "runs" / "paper"
+FIG = ROOT / "docs" / "figures" / "paper"
+
+# The order is the compute priority of issue 6 (cheap first within a priority).
+REDUCED = [
+    "sedimentation_ci", "sedimentation_ring_ci", "fig2_ci",
+    "fig3b_separation_ci", "fig3b_convergence_ci", "fig3b_ci",
+    "fig9_ci", "fig10a_ci", "fig8_ci", "fig9_separation_ci",
+    "fig4d_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci",
+    "appB_ci", "fig3b_basset_ci", "fig3b_hydro_ci", "fig3b_springs_ci",
+    "phase_ring_U_eps_ci", "phase_tetra_U_rho_ci", "phase_tetra_U_T_ci",
+    "fig10b_k2000_ci", "fig10b_k8000_ci",
+]
+
+PAPER = {  # the paper's values, for the side-by-side columns only
+    "v_s15": 3.1e-2, "v_s5": 8.9e-3, "v_s_ring": 0.031,
+    "rise_up15": 160.0, "rise_up5": 210.0, "ring_eps": 0.05, "ring_U": 225.0,
+    "fig4d_changes": [5.7, 27.0], "fig5_min": 2.0, "fig5_max": 3.0, "ring_T_max": 5.0,
+}
+
+SWIMHPC = str(Path(sys.executable).with_name("swimhpc"))
+
+
+def run_campaigns(names, workers):
+    for n in names:
+        f = CAMPAIGNS / f"{n}.toml"
+        print(f"== run {n}", flush=True)
+        subprocess.run([SWIMHPC, "run", str(f), "--workers", str(workers)], check=False)
+        subprocess.run([SWIMHPC, "merge", str(f)], check=False)
+
+
+def _num(x):
+    if isinstance(x, (float, np.floating)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (list, tuple)):
+        return [_num(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _num(v) for k, v in x.items()}
+    return x
+
+
+def rows(name, stage="shaking"):
+    d = RUNS / name
+    return paper.task_table(d, stage=stage) if (d / "tasks").exists() else []
+
+
+def cost(name):
+    d = RUNS / name
+    return paper.core_hours(d) if (d / "tasks").exists() else {"tasks": 0}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument("--run", action="store_true", help="run and merge the reduced campaigns first")
+    ap.add_argument("--only", nargs="*", help="campaign names (default: all reduced ones)")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    if args.run:
+        run_campaigns(args.only or REDUCED, args.workers)
+    FIG.mkdir(parents=True, exist_ok=True)
+    R: dict = {"paper": PAPER}
+
+    # ---- sedimentation ---------------------------------------------------------------
+    sed = rows("sedimentation_ci")
+    a, nu = 0.1, 100.0 / 240.0
+    for r in sed:
+        t1, t2 = r["protocol"].get("fit_window", [math.nan, math.nan])
+        key = f"sed_{r['orientation']}{int(r['rho_over_rho_f'])}_{r['hydrodynamics']}"
+        R[key] = {"v_s": abs(r["v_n"]), "fit_window": [t1, t2],
+                  "v_s_basset_corrected": abs(paper.basset_terminal(r["v_n"], a, nu, t1, t2))}
+    for r in rows("sedimentation_ring_ci"):
+        t1, t2 = r["protocol"].get("fit_window", [math.nan, math.nan])
+        R[f"sed_ring_{r['hydrodynamics']}"] = {
+            "v_s": abs(r["v_n"]), "fit_window": [t1, t2],
+            "v_s_basset_corrected": abs(paper.basset_terminal(r["v_n"], a, nu, t1, t2))}
+
+    # ---- Fig. 2 ------------------------------------------------------------------------
+    cube = paper.open_cube(RUNS / "fig2_ci")
+    if cube is not None:
+        curves = [{"x": cube.series_time.values, "y": cube.v.sel(zeta2=z).values,
+                   "label": f"v(t), zeta1 = 12, zeta2 = {z:g} (v_n = {float(cube.v_n.sel(zeta2=z)):.3g})",
+                   "style": "-"} for z in cube.zeta2.values]
+        t = cube.series_time.values
+        curves.append({"x": t, "y": np.sin(2 * np.pi * t), "label": "u0(t)", "style": "k--"})
+        paper.line_figure(FIG / "fig2_two_drag.png", curves, "t / T", "v / U",
+                          "Fig. 2: two-drag model, U = T = M_f = 1, M = 2")
+        R["fig2_v_n"] = {f"{z:g}": float(cube.v_n.sel(zeta2=z)) for z in cube.zeta2.values}
+
+    # ---- Fig. 3b: separation variants --------------------------------------------------
+    cube = paper.open_cube(RUNS / "fig3b_separation_ci")
+    if cube is not None:
+        x = cube.U_over_v_s.values
+        curves, R["fig3b_rise_up15"] = [], {}
+        for s in cube.separation.values:
+            y = cube.v_n_over_v_s.sel(separation=s).values
+            thr = paper.rise_threshold(x, y, log=True)
+            R["fig3b_rise_up15"][str(s)] = {"threshold": thr, "bracket": paper.bracket(x, y),
+                                             "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+            curves.append({"x": x, "y": y, "label": f"up, 15, {s} (rise {thr:.0f})", "marks": [thr]})
+        R["fig3b_v_s_12periods"] = float(abs(cube.v_s.values.flat[0]))
+        paper.line_figure(FIG / "fig3b_separation.png", curves, "U / v_s", "v_n / v_s",
+                          "Fig. 3b: corner-up tetrahedron, rho/rho_f = 15, Oseen separation",
+                          logx=True, vlines=[(PAPER["rise_up15"], "paper 160")])
+        R["cost_fig3b_separation_ci"] = cost("fig3b_separation_ci")
+
+    # ---- Fig. 3b: all curves -----------------------------------------------------------
+    cube = paper.open_cube(RUNS / "fig3b_ci")
+    sep = paper.open_cube(RUNS / "fig3b_separation_ci")
+    if cube is not None:
+        x = cube.U_over_v_s.values
+        curves = []
+        if sep is not None:
+            y = sep.v_n_over_v_s.sel(separation="retarded").values
+            curves.append({"x": sep.U_over_v_s.values, "y": y, "label": "up, rho/rho_f = 15"})
+        for i, rho in enumerate(cube.rho_over_rho_f.values):
+            o = str(cube.orientation.values[i])
+            y = cube.v_n_over_v_s.isel(rho_over_rho_f=i).values
+            thr = paper.rise_threshold(x, y, log=True)
+            vs = float(abs(cube.v_s.isel(rho_over_rho_f=i).values[0]))
+            R[f"fig3b_rise_{o}{int(rho)}"] = {"threshold": thr, "bracket": paper.bracket(x, y),
+                                              "v_s_12periods": vs,
+                                              "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+            curves.append({"x": x, "y": y, "label": f"{o}, rho/rho_f = {rho:g}", "marks": [thr]})
+        if "fig3b_rise_up5" in R and sep is not None:
+            vs15 = float(abs(sep.v_s.values.flat[0]))
+            thr5 = R["fig3b_rise_up5"]["threshold"]
+            R["fig3b_rise_up5"]["threshold_in_v_s15"] = thr5 * R["fig3b_rise_up5"]["v_s_12periods"] / vs15
+        paper.line_figure(FIG / "fig3b.png", curves, "U / v_s (own v_s)", "v_n / v_s",
+                          "Fig. 3b: tetrahedron, retarded separation (reduced accuracy)", logx=True,
+                          vlines=[(160, "paper up/15"), (210, "paper up/5")])
+        R["cost_fig3b_ci"] = cost("fig3b_ci")
+
+    # ---- Fig. 3b: convergence ----------------------------------------------------------
+    rs = rows("fig3b_convergence_ci")
+    if rs:
+        vs = R.get("fig3b_v_s_12periods", PAPER["v_s15"])
+        R["fig3b_convergence"] = [{"history_window": r["history_window"], "dt": r["dt"],
+                                   "v_n_over_v_s": r["v_n"] / vs, "runtime_s": r["runtime"]}
+                                  for r in sorted(rs, key=lambda r: (r["dt"], r["history_window"]))
+                                  if r["status"] == "ok"]
+
+    # ---- Fig. 3b: effect variants ------------------------------------------------------
+    vs = R.get("fig3b_v_s_12periods", PAPER["v_s15"])
+    for tag, ax in (("basset", "basset"), ("hydro", "hydrodynamics"), ("springs", "spring_convention")):
+        rs = rows(f"fig3b_{tag}_ci")
+        if rs:
+            R[f"fig3b_variant_{tag}"] = {f"{r[ax]}@U/v_s={r['U'] / 0.031:.0f}": r["v_n"] / vs
+                                         for r in rs if r["status"] == "ok"}
+            R[f"cost_fig3b_{tag}_ci"] = cost(f"fig3b_{tag}_ci")
+
+    # ---- Fig. 4d ------------------------------------------------------------------------
+    vs15 = R.get("sed_up15_dynamic-oseen", {}).get("v_s", PAPER["v_s15"])
+    rs = rows("fig4d_ci")
+    if rs:
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vs15
+        ch = paper.sign_changes(x, y, log=True)
+        R["fig4d_sign_changes"] = ch
+        R["fig4d_v_n_over_v_s"] = dict(zip(map(str, x), y.tolist()))
+        _, A = paper.series_of(rs, "T_over_tau_k", "area_amplitude")
+        _, Th = paper.series_of(rs, "T_over_tau_k", "area_phase")
+        R["fig4c_area_amplitude"] = dict(zip(map(str, x), A.tolist()))
+        R["fig4c_area_phase_over_pi"] = dict(zip(map(str, x), (Th / np.pi).tolist()))
+        paper.line_figure(FIG / "fig4d.png", [{"x": x, "y": y, "label": "current separation (CI)",
+                                               "marks": [c for c, _ in ch]}],
+                          "T / tau_k", "v_n / v_s", "Fig. 4d: k = 30000, U = 0.992 (32 v_s)",
+                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
+        paper.line_figure(FIG / "fig4c.png", [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
+                                              {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
+                          "T / tau_k", "", "Fig. 4c: deformation amplitude and phase", logx=True)
+        R["cost_fig4d_ci"] = cost("fig4d_ci")
+    rs = rows("fig4d_separation_ci")
+    if rs:
+        R["fig4d_separation"] = {f"{r['separation']}@{r['T_over_tau_k']:g}": r["v_n"] / vs15
+                                 for r in rs if r["status"] == "ok"}
+
+    # ---- Fig. 5 -------------------------------------------------------------------------
+    curves = []
+    for k in (15000, 30000, 60000):
+        rs = rows(f"fig5_k{k}_ci")
+        if not rs:
+            continue
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vs15
+        ex = paper.extrema(x, y, log=False)
+        R[f"fig5_k{k}"] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
+                           "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+        curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})
+        R[f"cost_fig5_k{k}_ci"] = cost(f"fig5_k{k}_ci")
+    if curves:
+        paper.line_figure(FIG / "fig5.png", curves, "T / tau_k", "v_n / v_s",
+                          "Fig. 5: tetrahedron up, U = 10, current separation (CI)",
+                          vlines=[(2, "paper min"), (3, "paper max")])
+
+    # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
+    vs_ring = R.get("sed_ring_dynamic-oseen", {}).get("v_s", PAPER["v_s_ring"])
+    cube = paper.open_cube(RUNS / "fig8_ci")
+    if cube is not None and "zeta_tot" in cube:
+        t = cube.series_time.values
+        T = 0.4
+        last = t >= t[-1] - T - 1e-9
+        curves = [{"x": (t[last] - t[last][0]) / T, "y": cube.zeta_tot.sel(eps=e).values[last] / (6 * np.pi * 100 * 0.1),
+                   "label": f"eps = {e:g}", "style": "-"} for e in cube.eps.values]
+        paper.line_figure(FIG / "fig8c_zeta.png", curves, "t / T (last period)", "zeta_tot / zeta_b",
+                          "Fig. 8c: ring drag coefficient over a period", hlines=())
+        for e in cube.eps.values:
+            z = cube.zeta_tot.sel(eps=e).values[last]
+            n = len(z) // 2
+            R[f"fig8_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / 188.496), float(np.nanmax(z[n:]) / 188.496)]
+    rs = rows("fig9_ci")
+    if rs:
+        x, y = paper.series_of(rs, "eps")
+        zero, a0, b0 = paper.linear_zero(x, y)
+        R["fig9_eps_threshold_interp"] = paper.rise_threshold(x, y, log=False)
+        R["fig9_eps_threshold_linear"] = zero
+        R["fig9_v_n"] = dict(zip(map(str, x), y.tolist()))
+        paper.line_figure(FIG / "fig9.png", [{"x": x, "y": y / vs_ring, "label": "current separation (CI)",
+                                              "marks": [R["fig9_eps_threshold_interp"]]}],
+                          "eps", "v_n / v_s (ring)", "Fig. 9: ring, U = 20", vlines=[(0.05, "paper 0.05")])
+        R["cost_fig9_ci"] = cost("fig9_ci")
+    rs = rows("fig10a_ci")
+    if rs:
+        x, y = paper.series_of(rs, "U")
+        thr = paper.rise_threshold(x, y, log=False)
+        R["fig10a_U_threshold"] = {"U": thr, "U_over_paper_v_s": thr / PAPER["v_s_ring"],
+                                   "U_over_our_v_s": thr / vs_ring}
+        R["fig10a_v_n"] = dict(zip(map(str, x), y.tolist()))
+        paper.line_figure(FIG / "fig10a.png", [{"x": x / PAPER["v_s_ring"], "y": y / vs_ring,
+                                                "label": "current separation (CI)",
+                                                "marks": [thr / PAPER["v_s_ring"]]}],
+                          "U / 0.031", "v_n / v_s (ring)", "Fig. 10a: ring, eps = 1",
+                          vlines=[(225, "paper 225")])
+        R["cost_fig10a_ci"] = cost("fig10a_ci")
+    rs = rows("fig9_separation_ci")
+    if rs:
+        R["ring_separation"] = {f"{r['separation']}@U={r['U']:g},eps={r['eps']:g}": r["v_n"]
+                                for r in rs if r["status"] == "ok"}
+        R["cost_fig9_separation_ci"] = cost("fig9_separation_ci")
+    curves = []
+    for k in (2000, 8000):
+        rs = rows(f"fig10b_k{k}_ci")
+        if rs:
+            x, y = paper.series_of(rs, "T_over_tau_k")
+            R[f"fig10b_k{k}"] = {"sign_changes": paper.sign_changes(x, y, log=True),
+                                 "extrema": paper.extrema(x, y, log=True),
+                                 "v_n": dict(zip(map(str, x), y.tolist()))}
+            curves.append({"x": x, "y": y / vs_ring, "label": f"k = {k}"})
+    if curves:
+        paper.line_figure(FIG / "fig10b.png", curves, "T / tau_k", "v_n / v_s (ring)",
+                          "Fig. 10b: ring, U = 20, eps = 0.8", logx=True, vlines=[(5, "paper max")])
+
+    # ---- appendix B ---------------------------------------------------------------------
+    rs = rows("appB_ci")
+    sedB = {(r["alpha"], r["rho_over_rho_f"]): r["v_n"] for r in rows("appB_ci", "sedimentation")
+            if "alpha" in r}
+    if rs:
+        c1, c2 = [], []
+        for rho in sorted({r["rho_over_rho_f"] for r in rs}):
+            x, y = paper.series_of(rs, "alpha", where={"rho_over_rho_f": rho})
+            _, A = paper.series_of(rs, "alpha", "area_amplitude", where={"rho_over_rho_f": rho})
+            R[f"appB_rho{rho:g}"] = {"v_n": dict(zip(map(str, x), y.tolist())),
+                                     "area_amplitude": dict(zip(map(str, x), A.tolist()))}
+            c1.append({"x": x, "y": y, "label": f"rho-bar/rho_f = {rho:g}"})
+            c2.append({"x": x, "y": A, "label": f"rho-bar/rho_f = {rho:g}"})
+        paper.line_figure(FIG / "appB_v_n.png", c1, "alpha", "v_n", "App. B: v_n vs alpha (U = 10)")
+        paper.line_figure(FIG / "appB_area.png", c2, "alpha", "A-bar", "App. B: A-bar vs alpha", hlines=())
+        R["cost_appB_ci"] = cost("appB_ci")
+
+    # ---- phase diagrams -----------------------------------------------------------------
+    cube = paper.open_cube(RUNS / "phase_ring_U_eps_ci")
+    if cube is not None:
+        z = (cube.v_n / vs_ring).transpose("eps", "U").values
+        paper.phase_figure(FIG / "phase_ring_U_eps.png", cube.U.values / PAPER["v_s_ring"], cube.eps.values, z,
+                           "U / 0.031", "eps", "Ring: v_n / v_s over U x eps (zero contour: rises above)",
+                           zlabel="v_n / v_s (ring)")
+        R["phase_ring_eps_threshold_per_U"] = {f"{u:g}": paper.rise_threshold(cube.eps.values, cube.v_n.sel(U=u).values, log=False)
+                                               for u in cube.U.values}
+        R["cost_phase_ring_U_eps_ci"] = cost("phase_ring_U_eps_ci")
+    cube = paper.open_cube(RUNS / "phase_tetra_U_rho_ci")
+    if cube is not None:
+        z = cube.v_n_over_v_s.transpose("rho_over_rho_f", "U_over_v_s").values
+        paper.phase_figure(FIG / "phase_tetra_U_rho.png", cube.U_over_v_s.values, cube.rho_over_rho_f.values, z,
+                           "U / v_s", "rho / rho_f", "Tetrahedron up: v_n / v_s over U/v_s x rho/rho_f",
+                           logx=True, logy=True)
+        R["phase_tetra_rise_per_rho"] = {f"{r:g}": paper.rise_threshold(cube.U_over_v_s.values, cube.v_n_over_v_s.sel(rho_over_rho_f=r).values, log=True)
+                                         for r in cube.rho_over_rho_f.values}
+        R["cost_phase_tetra_U_rho_ci"] = cost("phase_tetra_U_rho_ci")
+    cube = paper.open_cube(RUNS / "phase_tetra_U_T_ci")
+    if cube is not None:
+        z = cube.v_n_over_v_s.transpose("T_over_tau_k", "U_over_v_s").values
+        paper.phase_figure(FIG / "phase_tetra_U_T.png", cube.U_over_v_s.values, cube.T_over_tau_k.values, z,
+                           "U / v_s", "T / tau_k", "Tetrahedron up: v_n / v_s over U/v_s x T/tau_k",
+                           logx=True, logy=True)
+        R["cost_phase_tetra_U_T_ci"] = cost("phase_tetra_U_T_ci")
+
+    # ---- costs of everything that ran -----------------------------------------------------
+    R["cost"] = {n: cost(n) for n in REDUCED if (RUNS / n / "tasks").exists()}
+    out = FIG / "results.json"
+    out.write_text(json.dumps(_num(R), indent=1, sort_keys=True, default=str) + "\n")
+    print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost")}), indent=1, default=str))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
