@@ -112,3 +112,14 @@ def test_basset_start_up_with_an_initial_slip(scenes_dir):
     assert d2 < 0.75 * d1                                # converging (order > 0.4)
     assert abs(inc[2] - exc).max() > 20 * d2              # the convention matters
     assert np.all(np.isfinite(inc[2]))
+
+
+def test_comoving_start_has_no_initial_slip(scenes_dir):
+    """initial_velocity = 'comoving' starts at v = u0(0): the slip convention is then moot."""
+    def y(slip):
+        scene = swimhpc.load_scene(scenes_dir / "bead.toml", {
+            "shaking.asymmetry": 1.0, "model.basset_initial_slip": slip,
+            "model.initial_velocity": "comoving", "numerics.history": "full",
+            "numerics.dt": 1e-3, "numerics.periods": 1, "numerics.transient_periods": 0})
+        return integrate(scene)[0]["y_c"]
+    np.testing.assert_array_equal(y("include"), y("exclude"))
