@@ -40,3 +40,18 @@ def test_tetrahedron_without_interactions_is_the_single_bead_model(scenes_dir, r
     pos = s["positions"]
     d01 = abs(((pos[:, 0] - pos[:, 1]) ** 2).sum(-1) ** 0.5 - scene.particle["bond_length"])
     assert d01.max() < 1e-12
+
+
+def test_light_apex_keeps_the_tetrahedron_upright(scenes_dir, run_samples):
+    """Appendix B: alpha = 0.6 makes bead 0 (the apex) lighter at the same mean density; a
+    sedimenting tetrahedron keeps the light bead on top and the centre of mass (mass-weighted)
+    lies below the geometric centre."""
+    scene = swimhpc.load_scene(scenes_dir / "tetrahedron_up.toml", {
+        "particle.bead_density_ratio": 0.6, "shaking.amplitude": 0.0,
+        "numerics.periods": 4, "numerics.transient_periods": 2})
+    s = run_samples(scene)
+    assert s["mass"][0] == pytest.approx(0.6 * s["mass"][1], rel=1e-12)
+    assert s["mass"].mean() == pytest.approx(3600.0 * 4 / 3 * math.pi * 1e-3, rel=1e-12)
+    pos = s["positions"][-1]
+    assert pos[0, 1] > pos[1:, 1].max()
+    assert s["y_c"][-1] < pos[:, 1].mean()
