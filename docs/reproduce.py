@@ -125,7 +125,8 @@ def main(argv=None):
             thr = paper.rise_threshold(x, y, log=True)
             R["fig3b_rise_up15"][str(s)] = {"threshold": thr, "bracket": paper.bracket(x, y),
                                              "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
-            curves.append({"x": x, "y": y, "label": f"up, 15, {s} (rise {thr:.0f})", "marks": [thr]})
+            lab = f"rise {thr:.0f}" if math.isfinite(thr) else f"no rise up to {x.max():g}"
+            curves.append({"x": x, "y": y, "label": f"up, 15, {s} ({lab})", "marks": [thr]})
         R["fig3b_v_s_12periods"] = float(abs(cube.v_s.values.flat[0]))
         paper.line_figure(FIG / "fig3b_separation.png", curves, "U / v_s", "v_n / v_s",
                           "Fig. 3b: corner-up tetrahedron, rho/rho_f = 15, Oseen separation",

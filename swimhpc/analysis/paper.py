@@ -229,3 +229,59 @@ def phase_figure(path: str | Path, x, y, z, xlabel: str, ylabel: str, title: str
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+# --------------------------------------------------------------------------- cost model
+
+def _work(scene: dict) -> tuple[float, float, int]:
+    """(steps, history lags per step, bead pairs) of a bead scene given as a dict."""
+    num, shk, part = scene.get("numerics", {}), scene.get("shaking", {}), scene.get("particle", {})
+    T, dt = float(shk.get("period", 0.4)), float(num.get("dt", 2.5e-4))
+    steps = float(num.get("periods", 60)) * T / dt
+    hist = num.get("history", "exponential")
+    lags = (float(num.get("history_window", 1.0)) * T / dt if hist == "window" else
+            steps / 2.0 if hist == "full" else 0.0)
+    n = int(part.get("n_beads", 4))
+    return steps, lags, n * (n - 1)
+
+
+def cost_rates(outdirs) -> dict:
+    """Fitted cost per step: runtime ~ steps * pairs * (r0 + r1 * lags), medians over tasks.
+
+    Runtimes of the first task of a worker include the numba compile (~15-30 s); the medians
+    keep that out as long as most tasks are not first ones. Measured on a shared machine, so an
+    upper estimate of the cost on an idle core.
+    """
+    import xarray as xr
+
+    base, lagged = [], []
+    for d in outdirs:
+        for f in sorted(Path(d, "tasks").glob("*.nc")):
+            with xr.open_dataset(f) as ds:
+                if ds.attrs.get("status") != "ok" or ds.attrs.get("solver") != "beads":
+                    continue
+                scene = json.loads(ds.attrs["scene_json"])
+                rt = float(ds.attrs.get("runtime_s", math.nan))
+            steps, lags, pairs = _work(scene)
+            (lagged if lags else base).append((rt / (steps * pairs), lags))
+    r0 = float(np.median([a for a, _ in base])) if base else math.nan
+    r1 = (float(np.median([max(a - r0, 0.0) / l for a, l in lagged])) if lagged and
+          math.isfinite(r0) else math.nan)
+    return {"r0_s": r0, "r1_s": r1, "n_base": len(base), "n_lagged": len(lagged)}
+
+
+def estimate_campaign_cost(campaign: str | Path, rates: dict) -> dict:
+    """Predicted core-hours of every task of a campaign file with the fitted rates."""
+    from swimhpc.campaign.plan import build_plan
+    from swimhpc.campaign.spec import load_campaign
+
+    plan = build_plan(load_campaign(campaign))
+    total, n = 0.0, 0
+    for t in plan.tasks:
+        scene = json.loads(t.scene_json)
+        if scene.get("solver") != "beads":
+            continue
+        steps, lags, pairs = _work(scene)
+        total += steps * pairs * (rates["r0_s"] + rates["r1_s"] * lags)
+        n += 1
+    return {"tasks": len(plan.tasks), "bead_tasks": n, "core_hours": total / 3600.0}
