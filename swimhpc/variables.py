@@ -7,6 +7,8 @@ the SI unit and factor added where the scene's units section gives SI scales.
 from __future__ import annotations
 
 from swimhpc.scene.schema import ACCELERATION, DRAG, LENGTH, TIME, VELOCITY
+from swimhpc.scene.units import MODEL_SYMBOLS
+from swimhpc.scene.units import unit_string as _unit_string
 
 NONE = (0, 0, 0)
 AREA = (0, 2, 0)
@@ -36,10 +38,4 @@ VARIABLES: dict[str, tuple[str, tuple[int, int, int]]] = {
 
 def unit_string(dim: tuple[int, int, int]) -> str:
     """Unit of a model-unit quantity, e.g. 'model_length model_time-1'."""
-    parts = []
-    for sym, power in zip(("model_mass", "model_length", "model_time"), dim):
-        if power == 1:
-            parts.append(sym)
-        elif power:
-            parts.append(f"{sym}{power}")
-    return " ".join(parts) or "1"
+    return _unit_string(dim, MODEL_SYMBOLS)

@@ -37,12 +37,21 @@ class Scales:
         return value * self.factor(dim)
 
 
-def si_unit(dim: tuple[int, int, int]) -> str:
-    """CF-style unit string of an SI quantity with dimension ``dim``."""
+SI_SYMBOLS = ("kg", "m", "s")
+MODEL_SYMBOLS = ("model_mass", "model_length", "model_time")
+
+
+def unit_string(dim: tuple[int, int, int], symbols: tuple[str, str, str] = SI_SYMBOLS) -> str:
+    """CF-style unit string of a quantity with dimension ``dim`` (M, L, T exponents), e.g.
+    'm s-1' (SI) or 'model_length model_time-1' (``symbols=MODEL_SYMBOLS``)."""
     parts = []
-    for sym, power in zip(("kg", "m", "s"), dim):
+    for sym, power in zip(symbols, dim):
         if power == 1:
             parts.append(sym)
         elif power:
             parts.append(f"{sym}{power}")
     return " ".join(parts) or "1"
+
+
+def si_unit(dim: tuple[int, int, int]) -> str:
+    return unit_string(dim, SI_SYMBOLS)
