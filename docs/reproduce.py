@@ -239,27 +239,35 @@ def main(argv=None):
             R[f"fig8_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / 188.496), float(np.nanmax(z[n:]) / 188.496)]
     rs = rows("fig9_ci")
     if rs:
-        x, y = paper.series_of(rs, "eps")
-        zero, a0, b0 = paper.linear_zero(x, y)
-        R["fig9_eps_threshold_interp"] = paper.rise_threshold(x, y, log=False)
-        R["fig9_eps_threshold_linear"] = zero
-        R["fig9_v_n"] = dict(zip(map(str, x), y.tolist()))
-        paper.line_figure(FIG / "fig9.png", [{"x": x, "y": y / vs_ring, "label": "current separation (CI)",
-                                              "marks": [R["fig9_eps_threshold_interp"]]}],
-                          "eps", "v_n / v_s (ring)", "Fig. 9: ring, U = 20", vlines=[(0.05, "paper 0.05")])
+        curves = []
+        for s in ("current", "retarded"):
+            x, y = paper.series_of(rs, "eps", where={"separation": s})
+            if not len(x):
+                continue
+            zero, a0, b0 = paper.linear_zero(x, y)
+            thr = paper.rise_threshold(x, y, log=False)
+            R[f"fig9_{s}"] = {"eps_threshold_interp": thr, "eps_threshold_linear": zero,
+                              "slope": b0, "v_n": dict(zip(map(str, x), y.tolist())),
+                              "v_n_over_v_s": dict(zip(map(str, x), (y / vs_ring).tolist()))}
+            curves.append({"x": x, "y": y / vs_ring, "label": f"{s} separation", "marks": [thr]})
+        paper.line_figure(FIG / "fig9.png", curves, "eps", "v_n / v_s (ring, own v_s)",
+                          "Fig. 9: ring, U = 20 (reduced accuracy)", vlines=[(0.05, "paper 0.05")])
         R["cost_fig9_ci"] = cost("fig9_ci")
     rs = rows("fig10a_ci")
     if rs:
-        x, y = paper.series_of(rs, "U")
-        thr = paper.rise_threshold(x, y, log=False)
-        R["fig10a_U_threshold"] = {"U": thr, "U_over_paper_v_s": thr / PAPER["v_s_ring"],
-                                   "U_over_our_v_s": thr / vs_ring}
-        R["fig10a_v_n"] = dict(zip(map(str, x), y.tolist()))
-        paper.line_figure(FIG / "fig10a.png", [{"x": x / PAPER["v_s_ring"], "y": y / vs_ring,
-                                                "label": "current separation (CI)",
-                                                "marks": [thr / PAPER["v_s_ring"]]}],
-                          "U / 0.031", "v_n / v_s (ring)", "Fig. 10a: ring, eps = 1",
-                          vlines=[(225, "paper 225")])
+        curves = []
+        for s in ("current", "retarded"):
+            x, y = paper.series_of(rs, "U", where={"separation": s})
+            if not len(x):
+                continue
+            thr = paper.rise_threshold(x, y, log=False)
+            R[f"fig10a_{s}"] = {"U": thr, "U_over_paper_v_s": thr / PAPER["v_s_ring"],
+                                "U_over_our_v_s": thr / vs_ring, "bracket": paper.bracket(x, y),
+                                "v_n": dict(zip(map(str, x), y.tolist()))}
+            curves.append({"x": x / PAPER["v_s_ring"], "y": y / vs_ring, "label": f"{s} separation",
+                           "marks": [thr / PAPER["v_s_ring"]]})
+        paper.line_figure(FIG / "fig10a.png", curves, "U / 0.031", "v_n / v_s (ring, own v_s)",
+                          "Fig. 10a: ring, eps = 1 (reduced accuracy)", vlines=[(225, "paper 225")])
         R["cost_fig10a_ci"] = cost("fig10a_ci")
     rs = rows("fig9_separation_ci")
     if rs:
@@ -325,6 +333,16 @@ def main(argv=None):
 
     # ---- costs of everything that ran -----------------------------------------------------
     R["cost"] = {n: cost(n) for n in REDUCED if (RUNS / n / "tasks").exists()}
+    rates = paper.cost_rates([RUNS / n for n in REDUCED if (RUNS / n / "tasks").exists()])
+    R["cost_rates"] = rates
+    est = {}
+    if math.isfinite(rates.get("r0_s", math.nan)) and math.isfinite(rates.get("r1_s", math.nan)):
+        for f in sorted(CAMPAIGNS.glob("*.toml")):
+            try:
+                est[f.stem] = paper.estimate_campaign_cost(f, rates)
+            except Exception as exc:  # a campaign of another solver, or one that does not plan
+                est[f.stem] = {"error": str(exc)}
+    R["cost_estimate"] = est
     out = FIG / "results.json"
     out.write_text(json.dumps(_num(R), indent=1, sort_keys=True, default=str) + "\n")
     print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost")}), indent=1, default=str))
