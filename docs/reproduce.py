@@ -199,6 +199,26 @@ def main(argv=None):
                                               {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
                           "T / tau_k", "", "Fig. 4c: deformation amplitude and phase", logx=True)
         R["cost_fig4d_ci"] = cost("fig4d_ci")
+    rs = rows("fig4d_U10_ci")
+    if rs:
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vs15
+        ch = paper.sign_changes(x, y, log=True)
+        _, A = paper.series_of(rs, "T_over_tau_k", "area_amplitude")
+        _, Th = paper.series_of(rs, "T_over_tau_k", "area_phase")
+        R["fig4d_U10"] = {"sign_changes": ch, "extrema": paper.extrema(x, y, log=True),
+                          "v_n_over_v_s": dict(zip(map(str, x), y.tolist())),
+                          "area_amplitude": dict(zip(map(str, x), A.tolist())),
+                          "area_phase_over_pi": dict(zip(map(str, x), (Th / np.pi).tolist()))}
+        paper.line_figure(FIG / "fig4d_U10.png", [{"x": x, "y": y, "label": "reference (retarded), U = 10",
+                                                   "marks": [c for c, _ in ch]}],
+                          "T / tau_k", "v_n / v_s", "Fig. 4d read as U = 10 (U/v_s ~ 320), k = 30000",
+                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
+        paper.line_figure(FIG / "fig4c_U10.png", [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
+                                                  {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
+                          "T / tau_k", "", "Fig. 4c (U = 10, retarded): deformation amplitude, phase",
+                          logx=True)
+        R["cost_fig4d_U10_ci"] = cost("fig4d_U10_ci")
     rs = rows("fig4d_separation_ci")
     if rs:
         R["fig4d_separation"] = {f"{r['separation']}@{r['T_over_tau_k']:g}": r["v_n"] / vs15
