@@ -334,22 +334,19 @@ def main(argv=None):
         R["phase_ring_eps_threshold_per_U"] = {f"{u:g}": paper.rise_threshold(cube.eps.values, cube.v_n.sel(U=u).values, log=False)
                                                for u in cube.U.values}
         R["cost_phase_ring_U_eps_ci"] = cost("phase_ring_U_eps_ci")
-    cube = paper.open_cube(RUNS / "phase_tetra_U_rho_ci")
-    if cube is not None:
-        z = cube.v_n_over_v_s.transpose("rho_over_rho_f", "U_over_v_s").values
-        paper.phase_figure(FIG / "phase_tetra_U_rho.png", cube.U_over_v_s.values, cube.rho_over_rho_f.values, z,
-                           "U / v_s", "rho / rho_f", "Tetrahedron up: v_n / v_s over U/v_s x rho/rho_f",
+    for name, ydim, ylab in (("phase_tetra_U_rho", "rho_over_rho_f", "rho / rho_f"),
+                             ("phase_tetra_U_T", "T_over_tau_k", "T / tau_k")):
+        cube = paper.open_cube(RUNS / f"{name}_ci")
+        if cube is None:
+            continue
+        z = cube.v_n_over_v_s.transpose(ydim, "U_over_v_s").values
+        paper.phase_figure(FIG / f"{name}.png", cube.U_over_v_s.values, cube[ydim].values, z,
+                           "U / v_s", ylab, f"Tetrahedron up: v_n / v_s over U/v_s x {ylab}",
                            logx=True, logy=True)
-        R["phase_tetra_rise_per_rho"] = {f"{r:g}": paper.rise_threshold(cube.U_over_v_s.values, cube.v_n_over_v_s.sel(rho_over_rho_f=r).values, log=True)
-                                         for r in cube.rho_over_rho_f.values}
-        R["cost_phase_tetra_U_rho_ci"] = cost("phase_tetra_U_rho_ci")
-    cube = paper.open_cube(RUNS / "phase_tetra_U_T_ci")
-    if cube is not None:
-        z = cube.v_n_over_v_s.transpose("T_over_tau_k", "U_over_v_s").values
-        paper.phase_figure(FIG / "phase_tetra_U_T.png", cube.U_over_v_s.values, cube.T_over_tau_k.values, z,
-                           "U / v_s", "T / tau_k", "Tetrahedron up: v_n / v_s over U/v_s x T/tau_k",
-                           logx=True, logy=True)
-        R["cost_phase_tetra_U_T_ci"] = cost("phase_tetra_U_T_ci")
+        R[f"{name}_rise"] = {f"{v:g}": paper.rise_threshold(cube.U_over_v_s.values,
+                                                            cube.v_n_over_v_s.sel({ydim: v}).values, log=True)
+                             for v in cube[ydim].values}
+        R[f"cost_{name}_ci"] = cost(f"{name}_ci")
 
     # ---- costs of everything that ran -----------------------------------------------------
     R["cost"] = {n: cost(n) for n in REDUCED if (RUNS / n / "tasks").exists()}
