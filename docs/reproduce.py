@@ -35,7 +35,7 @@ REDUCED = [
     "sedimentation_ci", "sedimentation_ring_ci", "fig2_ci",
     "fig3b_separation_ci", "fig3b_convergence_ci", "fig3b_ci",
     "fig9_ci", "fig10a_ci", "fig8_ci", "fig9_separation_ci",
-    "fig4d_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci",
+    "fig4d_ci", "fig4d_U10_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci",
     "appB_ci", "fig3b_basset_ci", "fig3b_hydro_ci", "fig3b_springs_ci",
     "phase_ring_U_eps_ci", "phase_tetra_U_rho_ci", "phase_tetra_U_T_ci",
     "fig10b_k2000_ci", "fig10b_k8000_ci",
@@ -360,6 +360,17 @@ def main(argv=None):
             except Exception as exc:  # a campaign of another solver, or one that does not plan
                 est[f.stem] = {"error": str(exc)}
     R["cost_estimate"] = est
+    lines = ["| campaign (reduced / full) | tasks | measured core-h (reduced) | est. core-h (reduced) | est. core-h (full) |",
+             "|---|---|---|---|---|"]
+    for n in REDUCED:
+        full = n[:-3] if n.endswith("_ci") else n
+        m = R["cost"].get(n, {})
+        e_ci, e_full = est.get(n, {}), est.get(full, {})
+        meas = f"{m['core_hours']:.3f}" if m.get("tasks") else "not run"
+        lines.append(f"| `{n}` / `{full if (CAMPAIGNS / (full + '.toml')).exists() else '-'}` | "
+                     f"{e_ci.get('tasks', '-')} / {e_full.get('tasks', '-')} | {meas} | "
+                     f"{e_ci.get('core_hours', float('nan')):.3f} | {e_full.get('core_hours', float('nan')):.1f} |")
+    (FIG / "cost_table.md").write_text("\n".join(lines) + "\n")
     out = FIG / "results.json"
     out.write_text(json.dumps(_num(R), indent=1, sort_keys=True, default=str) + "\n")
     print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost")}), indent=1, default=str))
