@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import datetime
 import platform
+import time
 from pathlib import Path
 
 import swimhpc
+from swimhpc.beads import kernels
 from swimhpc.beads.run import integrate
 
 SCENES = Path(__file__).resolve().parents[1] / "campaigns" / "scenes"
@@ -19,14 +21,41 @@ def scene(name: str, **overrides):
 
 def timed(sc, repeats: int = 1):
     """(samples, best kernel seconds, steps) after one compiling warm-up of 1 period."""
+    samples, wall, _, steps = timed_cpu(sc, repeats)
+    return samples, wall, steps
+
+
+def timed_cpu(sc, repeats: int = 1):
+    """(samples, best kernel wall seconds, best kernel CPU seconds of the calling thread,
+    steps) after one compiling warm-up of 1 period. On a shared, oversubscribed machine the
+    thread CPU time excludes the time the kernel waits for a core, so its ratios are stabler."""
     warm = sc.replace({"numerics.periods": 1, "numerics.transient_periods": 0})
     integrate(warm)
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        samples, extras = integrate(sc)
-        if extras["kernel_wall_s"] < best:
-            best, out = extras["kernel_wall_s"], samples
-    return out, best, extras["steps"]
+    best, best_cpu, out, steps = float("inf"), float("inf"), None, 0
+    build = kernels.build
+    cpu = {}
+
+    def timing_build(st):
+        kernel = build(st)
+
+        def run(*args):
+            t0 = time.thread_time()
+            result = kernel(*args)
+            cpu["s"] = time.thread_time() - t0
+            return result
+        return run
+
+    kernels.build = timing_build
+    try:
+        for _ in range(repeats):
+            samples, extras = integrate(sc)
+            best_cpu = min(best_cpu, cpu["s"])
+            steps = extras["steps"]
+            if extras["kernel_wall_s"] < best:
+                best, out = extras["kernel_wall_s"], samples
+    finally:
+        kernels.build = build
+    return out, best, best_cpu, steps
 
 
 def machine() -> str:

@@ -103,6 +103,37 @@ def solve_in_place(A, b):
 
 
 @numba.njit(cache=True)
+def cholesky_solve_in_place(A, b) -> bool:
+    """Solve A x = b for symmetric A by Cholesky (lower triangle of A overwritten, b becomes
+    x). Returns False, with A and b spoilt, if A is not positive definite."""
+    n = b.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= A[i, k] * A[j, k]
+            A[i, j] = t / d
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * b[k]
+        b[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * b[k]
+        b[i] = s / A[i, i]
+    return True
+
+
+@numba.njit(cache=True)
 def is_positive_definite(A) -> bool:
     """Cholesky test of a symmetric matrix (A is overwritten)."""
     n = A.shape[0]
@@ -145,6 +176,40 @@ def _add_tensor_block(M, i, j, a, c, rx, ry, rz, scale):
             if p == q:
                 v += a
             M[3 * i + p, 3 * j + q] += scale * v
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _pair_sums(cp0, cp1, cq0, cq1, fr, Zj, Zi, rx, ry, rz):
+    """sum_k of the interpolated exponential-fit coefficients times the accumulators of beads
+    j and i (Z[., d, k]): the flows at i and at j of one pair. Reassociation lets the compiler
+    vectorise the sums over k (results change at round-off only)."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    bx = 0.0
+    by = 0.0
+    bz = 0.0
+    pa = 0.0
+    pb = 0.0
+    g = 1.0 - fr
+    for k in range(cp0.shape[0]):
+        cpk = g * cp0[k] + fr * cp1[k]
+        cqk = g * cq0[k] + fr * cq1[k]
+        zj0 = Zj[0, k]
+        zj1 = Zj[1, k]
+        zj2 = Zj[2, k]
+        zi0 = Zi[0, k]
+        zi1 = Zi[1, k]
+        zi2 = Zi[2, k]
+        ax += cpk * zj0
+        ay += cpk * zj1
+        az += cpk * zj2
+        bx += cpk * zi0
+        by += cpk * zi1
+        bz += cpk * zi2
+        pa += cqk * (rx * zj0 + ry * zj1 + rz * zj2)
+        pb += cqk * (rx * zi0 + ry * zi1 + rz * zi2)
+    return ax, ay, az, bx, by, bz, pa, pb
 
 
 @lru_cache(maxsize=None)
@@ -193,18 +258,20 @@ def build(st: Structure):
         if n >= 1:
             if EXPO:
                 # bW[stage, k] = (c_k e1_k, c_k part_k), precomputed (history.stage_weights)
+                # k outermost: contiguous rows of bS, the same summation order per (i, d)
                 gsum = 0.0
                 for k in range(bW.shape[1]):
                     gsum += bW[stage, k, 1]
-                for i in range(nb):
-                    for d in range(3):
-                        acc_ = 0.0
-                        for k in range(bW.shape[1]):
-                            acc_ += bW[stage, k, 0] * bS[k, i, d]
-                        if not first:
-                            acc_ += gsum * (whist[slot(n, L), i, d]
-                                            - whist[slot(n - 1, L), i, d]) / h
-                        out[i, d] += acc_
+                    c = bW[stage, k, 0]
+                    for i in range(nb):
+                        for d in range(3):
+                            out[i, d] += c * bS[k, i, d]
+                if not first:
+                    sn = slot(n, L)
+                    sm = slot(n - 1, L)
+                    for i in range(nb):
+                        for d in range(3):
+                            out[i, d] += gsum * (whist[sn, i, d] - whist[sm, i, d]) / h
             elif not first:
                 wpart = 2.0 * _sqrt_gap(h + tau, h) / h
                 for i in range(nb):
@@ -254,7 +321,7 @@ def build(st: Structure):
         out_i[2] += scale * (P * gz - Q * proj * rz)
 
     @numba.njit
-    def oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, out):
+    def oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, Z, out):
         """d_i^hist = -(1/rho_f) sum_j int_0^{t-h} H(r_ij, t - t') G_j(t') dt'."""
         first = stage == 0
         h = par[DT]
@@ -270,13 +337,13 @@ def build(st: Structure):
         sm = slot(n - 1, L)
         if EXPO:
             K = oW.shape[1]
-            Z = np.empty((K, nb, 3))         # int_0^{t-h} e^{-lam_k (t - t')} G_j(t') dt'
+            # Z[j, d, k] = int_0^{t-h} e^{-lam_k (t - t')} G_jd(t') dt' (k contiguous)
             for k in range(K):
                 e1 = oW[stage, k, 0]
                 part = 0.5 * oW[stage, k, 1]
                 for j in range(nb):
                     for d in range(3):
-                        Z[k, j, d] = e1 * oS[k, j, d] + (ghist[sn, j, d] + ghist[sm, j, d]) * part
+                        Z[j, d, k] = e1 * oS[k, j, d] + (ghist[sn, j, d] + ghist[sm, j, d]) * part
             for i in range(nb):
                 for j in range(i + 1, nb):          # H(r) = H(-r): one table look-up per pair
                     rx = pos[i, 0] - pos[j, 0]
@@ -286,25 +353,8 @@ def build(st: Structure):
                     x = (0.5 * math.log(r2) - par[R_LN0]) / par[R_DLN]
                     ix = min(max(int(x), 0), cp.shape[0] - 2)
                     fr = min(max(x - ix, 0.0), 1.0)
-                    ax = 0.0    # sum_k cp_k Z_kj (flow at i) and sum_k cp_k Z_ki (flow at j)
-                    ay = 0.0
-                    az = 0.0
-                    bx = 0.0
-                    by = 0.0
-                    bz = 0.0
-                    pa = 0.0
-                    pb = 0.0
-                    for k in range(K):
-                        cpk = (1.0 - fr) * cp[ix, k] + fr * cp[ix + 1, k]
-                        cqk = (1.0 - fr) * cq[ix, k] + fr * cq[ix + 1, k]
-                        ax += cpk * Z[k, j, 0]
-                        ay += cpk * Z[k, j, 1]
-                        az += cpk * Z[k, j, 2]
-                        bx += cpk * Z[k, i, 0]
-                        by += cpk * Z[k, i, 1]
-                        bz += cpk * Z[k, i, 2]
-                        pa += cqk * (rx * Z[k, j, 0] + ry * Z[k, j, 1] + rz * Z[k, j, 2])
-                        pb += cqk * (rx * Z[k, i, 0] + ry * Z[k, i, 1] + rz * Z[k, i, 2])
+                    ax, ay, az, bx, by, bz, pa, pb = _pair_sums(
+                        cp[ix], cp[ix + 1], cq[ix], cq[ix + 1], fr, Z[j], Z[i], rx, ry, rz)
                     pa /= r2
                     pb /= r2
                     out[i, 0] += scale * (ax - pa * rx)
@@ -378,7 +428,8 @@ def build(st: Structure):
                 _add_tensor_block(M, j, i, a, c, rx / r, ry / r, rz / r, 1.0)
 
     @numba.njit
-    def evaluate(n, tau, stage, pos, vel, mass, pairs, par, hist, fits, work, acc, G, w):
+    def evaluate(n, tau, stage, pos, vel, mass, pairs, par, hist, fits, work, Z, rhs_copy,
+                 acc, G, w):
         """Accelerations, forces F^(1) and slips at t = t_n + tau (RK stage ``stage``)."""
         whist, ghist, phist, w0, bS, oS, tail = hist
         bW, oW, cp, cq = fits
@@ -395,7 +446,7 @@ def build(st: Structure):
         if BASSET:
             basset_history(n, tau, stage, par, whist, w0, bS, bW, tail, Ib)
         if DYN:
-            oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, dh)
+            oseen_history(n, tau, stage, par, pos, ghist, phist, oS, oW, cp, cq, tail, Z, dh)
         nb = pos.shape[0]
         for i in range(nb):
             for d in range(3):
@@ -409,6 +460,8 @@ def build(st: Structure):
                     val -= par[CB] * Ib[i, d]
                 rhs[3 * i + d] = val
         if HI:
+            # the system D + zeta M is symmetric (M_ij = M_ji, the tensors are even in r) and
+            # positive definite in every stable run: Cholesky, Gaussian elimination otherwise
             coupling(pos, par, M)
             for p in range(3 * nb):
                 for q in range(3 * nb):
@@ -417,7 +470,18 @@ def build(st: Structure):
                 diag = 1.0 + (mu + kappa) / mass[i]
                 for d in range(3):
                     M2[3 * i + d, 3 * i + d] += diag
-            solve_in_place(M2, rhs)
+            for p in range(3 * nb):
+                rhs_copy[p] = rhs[p]
+            if not cholesky_solve_in_place(M2, rhs):
+                for p in range(3 * nb):
+                    rhs[p] = rhs_copy[p]
+                    for q in range(3 * nb):
+                        M2[p, q] = zeta * M[p, q]
+                for i in range(nb):
+                    diag = 1.0 + (mu + kappa) / mass[i]
+                    for d in range(3):
+                        M2[3 * i + d, 3 * i + d] += diag
+                solve_in_place(M2, rhs)
             for i in range(nb):
                 for d in range(3):
                     G[i, d] = rhs[3 * i + d]
@@ -565,6 +629,9 @@ def build(st: Structure):
         acc = np.empty_like(pos)
         G = np.empty_like(pos)
         w = np.empty_like(pos)
+        # accumulators of the exponential dynamic-Oseen history at the stage time
+        Z = np.empty((nb, 3, fits[1].shape[1] if (DYN and EXPO) else 0))
+        rhs_copy = np.empty(3 * nb if HI else 0)   # right-hand side kept for the fallback solve
         mtot = 0.0
         for i in range(nb):
             mtot += mass[i]
@@ -598,7 +665,7 @@ def build(st: Structure):
                         ypos += (h * rk_a[s, j]) * stages[j, :, 0:3]
                         yvel += (h * rk_a[s, j]) * stages[j, :, 3:6]
                 evaluate(n, rk_c[s] * h, s, ypos, yvel, mass, pairs, par, hist, fits, work,
-                         acc, G, w)
+                         Z, rhs_copy, acc, G, w)
                 stages[s, :, 0:3] = yvel
                 stages[s, :, 3:6] = acc
                 if s == 0 and HIST:
