@@ -35,7 +35,7 @@ REDUCED = [
     "sedimentation_ci", "sedimentation_ring_ci", "fig2_ci",
     "fig3b_separation_ci", "fig3b_convergence_ci", "fig3b_ci",
     "fig9_ci", "fig10a_ci", "fig8_ci", "fig9_separation_ci",
-    "fig4d_ci", "fig4d_U10_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci",
+    "fig4d_ci", "fig4d_U10_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci", "fig5_k30000_retarded_ci",
     "appB_ci", "fig3b_basset_ci", "fig3b_hydro_ci", "fig3b_springs_ci",
     "phase_ring_U_eps_ci", "phase_tetra_U_rho_ci", "phase_tetra_U_T_ci",
     "fig10b_k2000_ci", "fig10b_k8000_ci",
@@ -226,7 +226,7 @@ def main(argv=None):
 
     # ---- Fig. 5 -------------------------------------------------------------------------
     curves = []
-    for k in (15000, 30000, 60000):
+    for k in (15000, 30000, 60000, "30000_retarded"):
         rs = rows(f"fig5_k{k}_ci")
         if not rs:
             continue
@@ -235,11 +235,12 @@ def main(argv=None):
         ex = paper.extrema(x, y, log=False)
         R[f"fig5_k{k}"] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
                            "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
-        curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})
+        curves.append({"x": x, "y": y, "label": f"k = {k}".replace("_retarded", " (reference, retarded)"),
+                       "marks": ex["min"] + ex["max"]})
         R[f"cost_fig5_k{k}_ci"] = cost(f"fig5_k{k}_ci")
     if curves:
         paper.line_figure(FIG / "fig5.png", curves, "T / tau_k", "v_n / v_s",
-                          "Fig. 5: tetrahedron up, U = 10, current separation (CI)",
+                          "Fig. 5: tetrahedron up, U = 10 (current separation unless marked)",
                           vlines=[(2, "paper min"), (3, "paper max")])
 
     # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
