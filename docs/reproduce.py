@@ -33,7 +33,7 @@ FIG = ROOT / "docs" / "figures" / "paper"
 # The order is the compute priority of issue 6 (cheap first within a priority).
 REDUCED = [
     "sedimentation_ci", "sedimentation_ring_ci", "fig2_ci",
-    "fig3b_separation_ci", "fig3b_convergence_ci", "fig3b_ci",
+    "fig3b_separation_ci", "fig3b_convergence_ci", "fig3b_ci", "fig3b_pair_ci",
     "fig9_ci", "fig10a_ci", "fig8_ci", "fig9_separation_ci",
     "fig4d_ci", "fig4d_U10_ci", "fig4d_separation_ci", "fig5_k15000_ci", "fig5_k30000_ci", "fig5_k60000_ci", "fig5_k30000_retarded_ci",
     "appB_ci", "fig3b_basset_ci", "fig3b_hydro_ci", "fig3b_springs_ci",
@@ -159,6 +159,23 @@ def main(argv=None):
                           "Fig. 3b: tetrahedron, retarded separation (reduced accuracy)", logx=True,
                           vlines=[(160, "paper up/15"), (210, "paper up/5")])
         R["cost_fig3b_ci"] = cost("fig3b_ci")
+
+    cube = paper.open_cube(RUNS / "fig3b_pair_ci")
+    if cube is not None:
+        x = cube.U_over_v_s.values
+        curves = []
+        for rho in cube.rho_over_rho_f.values:
+            y = cube.v_n_over_v_s.sel(rho_over_rho_f=rho).values
+            thr = paper.rise_threshold(x, y, log=True)
+            R[f"fig3b_pair_rise_up{int(rho)}"] = {
+                "threshold": thr, "bracket": paper.bracket(x, y),
+                "v_s_12periods": float(abs(cube.v_s.sel(rho_over_rho_f=rho).values[0])),
+                "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+            curves.append({"x": x, "y": y, "label": f"up, rho/rho_f = {rho:g}, pair springs", "marks": [thr]})
+        paper.line_figure(FIG / "fig3b_pair.png", curves, "U / v_s (own v_s)", "v_n / v_s",
+                          "Fig. 3b, spring convention pair, retarded (reduced accuracy)", logx=True,
+                          vlines=[(160, "paper up/15"), (210, "paper up/5")])
+        R["cost_fig3b_pair_ci"] = cost("fig3b_pair_ci")
 
     # ---- Fig. 3b: convergence ----------------------------------------------------------
     rs = rows("fig3b_convergence_ci")
