@@ -110,10 +110,10 @@ def solve_in_place(A, b):
 
 
 @numba.njit(cache=True)
-def cholesky_solve_in_place(A, b) -> bool:
-    """Solve A x = b for symmetric A by Cholesky (lower triangle of A overwritten, b becomes
-    x). Returns False, with A and b spoilt, if A is not positive definite."""
-    n = b.shape[0]
+def cholesky_factor_in_place(A) -> bool:
+    """Cholesky factor of a symmetric matrix into its lower triangle. Returns False (A
+    spoilt) if A is not positive definite (a NaN pivot counts as not positive)."""
+    n = A.shape[0]
     for j in range(n):
         s = A[j, j]
         for k in range(j):
@@ -127,6 +127,16 @@ def cholesky_solve_in_place(A, b) -> bool:
             for k in range(j):
                 t -= A[i, k] * A[j, k]
             A[i, j] = t / d
+    return True
+
+
+@numba.njit(cache=True)
+def cholesky_solve_in_place(A, b) -> bool:
+    """Solve A x = b for symmetric A by Cholesky (lower triangle of A overwritten, b becomes
+    x). Returns False, with A and b spoilt, if A is not positive definite."""
+    n = b.shape[0]
+    if not cholesky_factor_in_place(A):
+        return False
     for i in range(n):
         s = b[i]
         for k in range(i):
@@ -137,26 +147,6 @@ def cholesky_solve_in_place(A, b) -> bool:
         for k in range(i + 1, n):
             s -= A[k, i] * b[k]
         b[i] = s / A[i, i]
-    return True
-
-
-@numba.njit(cache=True)
-def is_positive_definite(A) -> bool:
-    """Cholesky test of a symmetric matrix (A is overwritten)."""
-    n = A.shape[0]
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        if s <= 0.0:
-            return False
-        d = math.sqrt(s)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            t = A[i, j]
-            for k in range(j):
-                t -= A[i, k] * A[j, k]
-            A[i, j] = t / d
     return True
 
 
@@ -637,7 +627,7 @@ def build_closure(st: Structure):
                                       rz / r, 1.0)
             for k in range(3 * nb):
                 M[k, k] += 1.0
-            if not is_positive_definite(M):
+            if not cholesky_factor_in_place(M):  # Cholesky test
                 return 4, 0.0
         return 0, 0.0
 
