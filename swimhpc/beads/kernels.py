@@ -131,6 +131,20 @@ def cholesky_factor_in_place(A) -> bool:
 
 
 @numba.njit(cache=True)
+def stage_matrix(M, zeta, implicit_mass, mass, out):
+    """out = zeta M + diag(1 + implicit_mass / m_i): the matrix of the per-stage implicit
+    solve (added mass and newest Basset interval on the left, coupling through M)."""
+    n3 = out.shape[0]
+    for p in range(n3):
+        for q in range(n3):
+            out[p, q] = zeta * M[p, q]
+    for i in range(n3 // 3):
+        diag = 1.0 + implicit_mass / mass[i]
+        for d in range(3):
+            out[3 * i + d, 3 * i + d] += diag
+
+
+@numba.njit(cache=True)
 def cholesky_solve_in_place(A, b) -> bool:
     """Solve A x = b for symmetric A by Cholesky (lower triangle of A overwritten, b becomes
     x). Returns False, with A and b spoilt, if A is not positive definite."""
@@ -539,24 +553,13 @@ def build_closure(st: Structure):
             # the system D + zeta M is symmetric (M_ij = M_ji, the tensors are even in r) and
             # positive definite in every stable run: Cholesky, Gaussian elimination otherwise
             coupling(pos, par, M)
-            for p in range(3 * nb):
-                for q in range(3 * nb):
-                    M2[p, q] = zeta * M[p, q]
-            for i in range(nb):
-                diag = 1.0 + (mu + kappa) / mass[i]
-                for d in range(3):
-                    M2[3 * i + d, 3 * i + d] += diag
+            stage_matrix(M, zeta, mu + kappa, mass, M2)
             for p in range(3 * nb):
                 rhs_copy[p] = rhs[p]
             if not cholesky_solve_in_place(M2, rhs):
                 for p in range(3 * nb):
                     rhs[p] = rhs_copy[p]
-                    for q in range(3 * nb):
-                        M2[p, q] = zeta * M[p, q]
-                for i in range(nb):
-                    diag = 1.0 + (mu + kappa) / mass[i]
-                    for d in range(3):
-                        M2[3 * i + d, 3 * i + d] += diag
+                stage_matrix(M, zeta, mu + kappa, mass, M2)
                 solve_in_place(M2, rhs)
             for i in range(nb):
                 for d in range(3):
