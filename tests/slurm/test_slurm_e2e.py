@@ -226,7 +226,7 @@ def test_chain_resubmits_until_complete(tmp_path, reference):
 
 # KNOWN BUG (open, issue 5): in CI runs of the whole suite the resubmitted `single` job of this
 # test hangs silently about every second time (its srun step runs but no rank prints anything
-# for 120 s, before dispatch starts); run alone it passed 20 times in a row. Until the hang is
+# for 120 s, before dispatch starts); run alone it failed once in about 22 runs. Until the hang is
 # found this test runs outside CI only (`SWIMHPC_SLURM_SCANCEL_TEST=1` forces it); see
 # docs/slurm.md, "Known problems".
 @pytest.mark.skipif(os.environ.get("CI") == "true"
