@@ -30,11 +30,15 @@ INCLUDE = re.compile(r"^\{\{\s*include\s+([A-Za-z0-9_.-]+)\s*\}\}$")
 
 
 def template_dir() -> Path:
-    """The ``slurm/`` folder of the repository (or ``$SWIMHPC_SLURM_TEMPLATES``)."""
+    """The templates: ``$SWIMHPC_SLURM_TEMPLATES``, else the package's ``templates`` folder.
+
+    In a source checkout ``swimhpc/slurm/templates`` is a link to the repository's ``slurm/``
+    (the one place the templates are edited); a wheel carries a copy of it (package data,
+    ``pyproject.toml``), so a non-editable install renders the same scripts."""
     env = os.environ.get(TEMPLATE_ENV)
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[2] / "slurm"
+    return Path(__file__).resolve().parent / "templates"
 
 
 @dataclass(frozen=True)

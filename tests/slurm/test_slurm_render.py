@@ -174,7 +174,7 @@ def test_cli_bad_campaign_exit_2_nothing_written(tmp_path):
 
 
 def test_templates_live_in_the_repository():
-    assert template_dir() == ROOT / "slurm"
+    assert template_dir().resolve() == ROOT / "slurm"  # a link in the checkout
     for kind in KINDS:
         head = (ROOT / "slurm" / f"{kind}.sbatch").read_text().splitlines()
         assert head[0] == "#!/bin/bash" and any(ln.startswith("#SBATCH --") for ln in head)
