@@ -11,6 +11,13 @@ mkdir -p "$SWIMHPC_LOGS"
 
 log() { printf '[%s %s] %s\n' "$(date -u +%FT%TZ)" "${SLURM_JOB_ID:-nojob}" "$*" >&2; }
 
+{{include _mpich_shm.bash}}
+# before any step starts: a segment a killed job with this job id left would hang MPI_Init;
+# on the way out: what a step killed in this job left (a hard scancel skips this; the next
+# job with this id removes it)
+clear_stale_mpich_shm_all_nodes
+trap clear_stale_mpich_shm EXIT
+
 # environment: modules and the activation line of the site profile ([environment])
 {{modules}}
 {{activate}}

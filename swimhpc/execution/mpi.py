@@ -29,8 +29,37 @@ PREFETCH = 2
 POLL_S = 0.0002
 
 
+INIT_TIMEOUT_ENV = "SWIMHPC_MPI_INIT_TIMEOUT"
+INIT_TIMEOUT_S = 300.0
+
+
+def init_timeout() -> float:
+    """Seconds MPI start-up may take (``$SWIMHPC_MPI_INIT_TIMEOUT``; 0 waits forever)."""
+    import os
+
+    from swimhpc.errors import InputError
+
+    text = os.environ.get(INIT_TIMEOUT_ENV, "")
+    try:
+        value = float(text) if text else INIT_TIMEOUT_S
+    except ValueError:
+        raise InputError(INIT_TIMEOUT_ENV, f"must be a number of seconds, got {text!r}"
+                         ) from None
+    if not value >= 0:
+        raise InputError(INIT_TIMEOUT_ENV, f"must be >= 0 (0: no limit), got {text!r}")
+    return value
+
+
 def comm_world():
-    """COMM_WORLD when this process runs under an MPI launcher with more than one rank."""
+    """COMM_WORLD when this process runs under an MPI launcher with more than one rank.
+
+    MPI start-up (MPI_Init and a first barrier) runs under a watchdog: a launcher or MPI
+    problem that makes it hang (e.g. the stale MPICH segment the job templates remove, see
+    ``slurm/_mpich_shm.bash``) ends the rank after :func:`init_timeout` seconds with a
+    traceback on stderr and exit status 1, instead of holding the allocation until its
+    walltime. The watchdog is faulthandler's C thread: MPI_Init holds the GIL, so no Python
+    code could run meanwhile."""
+    import faulthandler
     import os
 
     launched = any(v in os.environ for v in ("PMI_RANK", "PMI_SIZE", "PMIX_RANK",
@@ -38,9 +67,18 @@ def comm_world():
                                              "HYDRA_CONTROL_FD", "PMI_FD"))
     if not launched:
         return None
-    from mpi4py import MPI
+    timeout = init_timeout()
+    if timeout:  # on expiry: "Timeout (H:MM:SS)!" and the traceback through comm_world
+        faulthandler.dump_traceback_later(timeout, exit=True)
+    try:
+        from mpi4py import MPI
 
-    comm = MPI.COMM_WORLD
+        comm = MPI.COMM_WORLD
+        if comm.Get_size() > 1:
+            comm.Barrier()  # every rank is up
+    finally:
+        if timeout:
+            faulthandler.cancel_dump_traceback_later()
     return comm if comm.Get_size() > 1 else None
 
 

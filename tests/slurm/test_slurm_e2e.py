@@ -15,6 +15,7 @@ import functools
 import json
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -224,15 +225,6 @@ def test_chain_resubmits_until_complete(tmp_path, reference):
         assert job_field(job, "JobState") == "COMPLETED", f"{f.name}\n{text}"
 
 
-# KNOWN BUG (open, issue 5): in CI runs of the whole suite the resubmitted `single` job of this
-# test hangs silently about every second time (its srun step runs but no rank prints anything
-# for 120 s, before dispatch starts); run alone it failed once in about 22 runs. Until the hang is
-# found this test runs outside CI only (`SWIMHPC_SLURM_SCANCEL_TEST=1` forces it); see
-# docs/slurm.md, "Known problems".
-@pytest.mark.skipif(os.environ.get("CI") == "true"
-                    and os.environ.get("SWIMHPC_SLURM_SCANCEL_TEST") != "1",
-                    reason="known intermittent hang of the resubmitted job under CI "
-                           "(issue 5, docs/slurm.md); set SWIMHPC_SLURM_SCANCEL_TEST=1 to run")
 def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
@@ -274,3 +266,73 @@ def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     assert all(final[k] == v for k, v in cancelled.items())
     assert len(final) == total
     assert f"already done {len(cancelled)}" in logs_of(outdir)
+
+
+def fnv1a(text: str) -> str:
+    h = 2166136261
+    for byte in text.encode():
+        h = ((h ^ byte) * 16777619) & 0xFFFFFFFF
+    return f"{h:x}"
+
+
+def plant_stale_segments(job: str, steps: range) -> list[Path]:
+    """What a killed step of an earlier job with the same id leaves in /dev/shm (an empty
+    file is enough: a rank that finds the name takes it for a live peer's segment)."""
+    planted = [Path(f"/dev/shm/mpich_shm_{fnv1a(f'{job}.{s}')}_0") for s in steps]
+    for p in planted:
+        p.touch()
+    return planted
+
+
+def sbatch_held(*args: str) -> str:
+    proc = subprocess.run(["sbatch", "--hold", "--parsable", *args], capture_output=True,
+                          text=True, timeout=30, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.strip().split(";")[0]
+
+
+def test_stale_mpich_segment_hangs_a_bare_step_until_the_watchdog(tmp_path):
+    """The failure the templates guard against, reproduced: a stale segment named after the
+    step makes MPI_Init hang; the runner's start-up watchdog ends the ranks with a traceback
+    (here after 8 s) instead of letting the step hold the allocation until its walltime."""
+    log = tmp_path / "bare.out"
+    code = "from swimhpc.execution.mpi import comm_world; comm_world(); print('MPI is up')"
+    job = sbatch_held("--ntasks=3", "--time=2", f"--output={log}", "--wrap",
+                      f"srun --mpi=pmi2 -n 3 {shlex.quote(sys.executable)} -c "
+                      f"{shlex.quote(code)}")
+    planted = plant_stale_segments(job, range(0, 1))
+    try:
+        start = time.monotonic()
+        subprocess.run(["scontrol", "release", job], check=True, timeout=20)
+        states = wait_jobs([job], tmp_path, 100)
+        text = log.read_text()
+        assert states[job] == "FAILED", f"{states}\n{text}"
+        assert "MPI is up" not in text and "Timeout (0:00:08)!" in text, text
+        assert "comm_world" in text, text  # the traceback says where it hung
+        assert time.monotonic() - start < 90
+    finally:
+        for p in planted:
+            p.unlink(missing_ok=True)
+
+
+def test_templates_remove_stale_mpich_segments_of_their_job(tmp_path, reference):
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    swimhpc("slurm", "render", "--profile", str(profile(tmp_path)), "--project", str(ROOT),
+            "--kind", "single", str(campaign))
+    logs = outdir / "slurm" / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    job = sbatch_held(f"--output={logs}/%x-%j.out", str(outdir / "slurm" / "single.sbatch"))
+    planted = plant_stale_segments(job, range(0, 4))  # warmup is step 0, the run step 1
+    try:
+        subprocess.run(["scontrol", "release", job], check=True, timeout=20)
+        states = wait_jobs([job], outdir, 300)
+        text = logs_of(outdir)
+        assert states[job] == "COMPLETED", f"{states}\n{text}"
+        assert f"removed 4 stale MPICH shared-memory segment(s) of job {job}" in text, text
+        assert not any(p.exists() for p in planted)
+        st = status(campaign)
+        assert st["complete"] and st["corrupt_results"] == 0, st
+    finally:
+        for p in planted:
+            p.unlink(missing_ok=True)
