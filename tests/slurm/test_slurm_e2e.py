@@ -297,7 +297,8 @@ def test_stale_mpich_segment_hangs_a_bare_step_until_the_watchdog(tmp_path):
     (here after 8 s) instead of letting the step hold the allocation until its walltime."""
     log = tmp_path / "bare.out"
     code = "from swimhpc.execution.mpi import comm_world; comm_world(); print('MPI is up')"
-    job = sbatch_held("--ntasks=3", "--time=2", f"--output={log}", "--wrap",
+    job = sbatch_held("--ntasks=3", "--time=2", f"--output={log}",
+                      "--export=ALL,SWIMHPC_MPI_INIT_TIMEOUT=8", "--wrap",
                       f"srun --mpi=pmi2 -n 3 {shlex.quote(sys.executable)} -c "
                       f"{shlex.quote(code)}")
     planted = plant_stale_segments(job, range(0, 1))
