@@ -25,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from swimhpc.analysis import paper  # noqa: E402
+from swimhpc.scene.derived import derived  # noqa: E402
+from swimhpc.scene.load import load_scene  # noqa: E402
 
 CAMPAIGNS = ROOT / "campaigns" / "paper"
 RUNS = ROOT / "runs" / "paper"
@@ -264,49 +266,56 @@ def main(argv=None):
     vs_ring = R.get("sed_ring_dynamic-oseen", {}).get("v_s", PAPER["v_s_ring"])
     cube = paper.open_cube(RUNS / "fig8_ci")
     if cube is not None and "zeta_tot" in cube:
+        ring = load_scene(ROOT / "campaigns" / "scenes" / "ring.toml")
+        zeta_b, T = derived(ring)["zeta_b"], ring.shaking["period"]
         t = cube.series_time.values
-        T = 0.4
         last = t >= t[-1] - T - 1e-9
-        curves = [{"x": (t[last] - t[last][0]) / T, "y": cube.zeta_tot.sel(eps=e).values[last] / (6 * np.pi * 100 * 0.1),
+        curves = [{"x": (t[last] - t[last][0]) / T, "y": cube.zeta_tot.sel(eps=e).values[last] / zeta_b,
                    "label": f"eps = {e:g}", "style": "-"} for e in cube.eps.values]
         paper.line_figure(FIG / "fig8c_zeta.png", curves, "t / T (last period)", "zeta_tot / zeta_b",
                           "Fig. 8c: ring drag coefficient over a period", hlines=())
         for e in cube.eps.values:
             z = cube.zeta_tot.sel(eps=e).values[last]
             n = len(z) // 2
-            R[f"fig8_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / 188.496), float(np.nanmax(z[n:]) / 188.496)]
-    rs = rows("fig9_ci")
-    if rs:
-        curves = []
-        for s in ("current", "retarded"):
-            x, y = paper.series_of(rs, "eps", where={"separation": s})
-            if not len(x):
-                continue
-            zero, a0, b0 = paper.linear_zero(x, y)
-            thr = paper.rise_threshold(x, y, log=False)
-            R[f"fig9_{s}"] = {"eps_threshold_interp": thr, "eps_threshold_linear": zero,
-                              "slope": b0, "v_n": dict(zip(map(str, x), y.tolist())),
-                              "v_n_over_v_s": dict(zip(map(str, x), (y / vs_ring).tolist()))}
-            curves.append({"x": x, "y": y / vs_ring, "label": f"{s} separation", "marks": [thr]})
+            R[f"fig8_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / zeta_b), float(np.nanmax(z[n:]) / zeta_b)]
+    def by_separation(name, axis, entry, curve):
+        """One curve per separation of campaign ``name`` along ``axis``: ``entry(x, y)`` is
+        what goes into results.json, ``curve(x, y)`` the (x, y, marks) of the plot."""
+        rs, curves = rows(name), []
+        for s in ("current", "retarded") if rs else ():
+            x, y = paper.series_of(rs, axis, where={"separation": s})
+            if len(x):
+                R[f"{name.removesuffix('_ci')}_{s}"] = entry(x, y)
+                cx, cy, marks = curve(x, y)
+                curves.append({"x": cx, "y": cy, "label": f"{s} separation", "marks": marks})
+        if rs:
+            R[f"cost_{name}"] = cost(name)
+        return curves
+
+    def fig9_entry(x, y):
+        zero, _, slope = paper.linear_zero(x, y)
+        return {"eps_threshold_interp": paper.rise_threshold(x, y, log=False),
+                "eps_threshold_linear": zero, "slope": slope,
+                "v_n": dict(zip(map(str, x), y.tolist())),
+                "v_n_over_v_s": dict(zip(map(str, x), (y / vs_ring).tolist()))}
+
+    def fig10a_entry(x, y):
+        thr = paper.rise_threshold(x, y, log=False)
+        return {"U": thr, "U_over_paper_v_s": thr / PAPER["v_s_ring"],
+                "U_over_our_v_s": thr / vs_ring, "bracket": paper.bracket(x, y),
+                "v_n": dict(zip(map(str, x), y.tolist()))}
+
+    curves = by_separation("fig9_ci", "eps", fig9_entry, lambda x, y: (
+        x, y / vs_ring, [paper.rise_threshold(x, y, log=False)]))
+    if curves:
         paper.line_figure(FIG / "fig9.png", curves, "eps", "v_n / v_s (ring, own v_s)",
                           "Fig. 9: ring, U = 20 (reduced accuracy)", vlines=[(0.05, "paper 0.05")])
-        R["cost_fig9_ci"] = cost("fig9_ci")
-    rs = rows("fig10a_ci")
-    if rs:
-        curves = []
-        for s in ("current", "retarded"):
-            x, y = paper.series_of(rs, "U", where={"separation": s})
-            if not len(x):
-                continue
-            thr = paper.rise_threshold(x, y, log=False)
-            R[f"fig10a_{s}"] = {"U": thr, "U_over_paper_v_s": thr / PAPER["v_s_ring"],
-                                "U_over_our_v_s": thr / vs_ring, "bracket": paper.bracket(x, y),
-                                "v_n": dict(zip(map(str, x), y.tolist()))}
-            curves.append({"x": x / PAPER["v_s_ring"], "y": y / vs_ring, "label": f"{s} separation",
-                           "marks": [thr / PAPER["v_s_ring"]]})
+    curves = by_separation("fig10a_ci", "U", fig10a_entry, lambda x, y: (
+        x / PAPER["v_s_ring"], y / vs_ring,
+        [paper.rise_threshold(x, y, log=False) / PAPER["v_s_ring"]]))
+    if curves:
         paper.line_figure(FIG / "fig10a.png", curves, "U / 0.031", "v_n / v_s (ring, own v_s)",
                           "Fig. 10a: ring, eps = 1 (reduced accuracy)", vlines=[(225, "paper 225")])
-        R["cost_fig10a_ci"] = cost("fig10a_ci")
     rs = rows("fig9_separation_ci")
     if rs:
         R["ring_separation"] = {f"{r['separation']}@U={r['U']:g},eps={r['eps']:g}": r["v_n"]
