@@ -2,7 +2,10 @@
 
 Variables: ``v_n``, ``v_s`` (from the task's sedimentation run, or the solver's own v_s),
 ``v_n_over_v_s`` (= v_n / |v_s|), ``status`` (ok | failed | unstable | pending |
-not_planned), ``runtime``, ``Re``, ``St`` and, with ``output.series = true``, the time series.
+not_planned), ``runtime``, ``Re``, ``St``, the deformation fit A(t) = A_bar sin(2 pi t/T - Theta)
++ A_0 of eq. (tetraground) as ``area_amplitude`` (A_bar), ``area_phase`` (Theta) and
+``area_mean`` (A_0) (NaN for particles without the triangle: ring, capsules, two-drag) and,
+with ``output.series = true``, the time series.
 A missing task is NaN with status ``pending``; a cell that no grid point fills (filters, extra
 points) is ``not_planned``. The cube opens with a plain ``xr.open_dataset``.
 """
@@ -19,7 +22,8 @@ import numpy as np
 from swimhpc.storage import ledger
 
 CUBE = "cube.nc"
-VARS = ("v_n", "v_s", "v_n_over_v_s", "runtime", "Re", "St")
+AREA_FIT = ("area_amplitude", "area_phase", "area_mean")
+VARS = ("v_n", "v_s", "v_n_over_v_s", "runtime", "Re", "St") + AREA_FIT
 
 
 def build_cube(spec, rows: list[list[Any]], scan: ledger.Scan):
@@ -51,8 +55,8 @@ def build_cube(spec, rows: list[list[Any]], scan: ledger.Scan):
             arrays["v_s"][idx] = sed.get(dep, math.nan)
         if rec is None:
             continue
-        for k in ("v_n", "Re", "St"):
-            arrays[k][idx] = rec.scalars[k]
+        for k in ("v_n", "Re", "St") + AREA_FIT:
+            arrays[k][idx] = rec.scalars.get(k, math.nan)
         if not dep:
             arrays["v_s"][idx] = rec.scalars["v_s"]
         arrays["runtime"][idx] = rec.runtime

@@ -33,7 +33,9 @@ from typing import Any
 
 TASKS, INDEX, CORRUPT, RETRIED, PLAN = "tasks", "index", "corrupt", "retried", "plan.json"
 STATUSES = ("ok", "failed", "unstable")
-SCALARS = ("v_n", "v_s", "Re", "St")
+#: the numbers of a result the index keeps (the cube reads them from there); an index line with
+#: another count of numbers (an older swimhpc) is ignored and its file read instead
+SCALARS = ("v_n", "v_s", "Re", "St", "area_amplitude", "area_phase", "area_mean")
 
 
 def result_path(outdir: Path, tid: str) -> Path:

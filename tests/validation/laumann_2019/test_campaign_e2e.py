@@ -66,3 +66,19 @@ def test_rises_far_above_threshold(tiny):
         assert str(cube.status.values[0]) == "ok"
         ratio = float(cube.v_n_over_v_s.values[0])
     assert math.isfinite(ratio) and ratio > 1.0
+
+
+def test_cube_carries_the_deformation_fit(tiny):
+    """A_bar, Theta and A_0 of eq. (tetraground) reach the cube unchanged from the result file
+    (through the ledger index), and describe a real oscillation: A_bar > 0, |Theta| <= pi."""
+    import xarray as xr
+
+    (row,) = task_table(tiny, stage="shaking")
+    with xr.open_dataset(tiny / "cube.nc") as cube:
+        fit = {k: float(cube[k].values.ravel()[0]) for k in
+               ("area_amplitude", "area_phase", "area_mean")}
+        assert cube["area_amplitude"].attrs["long_name"].startswith("A-bar")
+    for k, v in fit.items():
+        assert v == row[k], k
+    assert fit["area_amplitude"] > 0 and abs(fit["area_phase"]) <= math.pi
+    assert fit["area_mean"] > fit["area_amplitude"]  # the area stays positive
