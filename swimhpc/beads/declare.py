@@ -87,15 +87,27 @@ def _basset_buffers(scene, value):
         Buffer("initial_slip", (n, 3), doc="slip w_i(0)"))
 
 
+#: work units of one stored history sample (full and window schemes) of one bead or pair,
+#: relative to one unit of the rest: the kernel weights, the retarded positions and the sum
+#: cost more than a plain term. Measured (benchmarks/RESULTS.md, "Cost model"): with a weight
+#: of 1, measured / predicted was 2.0-3.3 for full and window against 1.06 for exponential.
+HISTORY_UNIT = 2.5
+
+
+def _history_units(scene) -> float:
+    weight = 1.0 if scene.numerics["history"] == "exponential" else HISTORY_UNIT
+    return weight * history_length(scene)
+
+
 def _hydro_cost(scene, value):
     n = n_beads(scene)
     if value in ("oseen", "rpy"):
         return float(n * n)
-    return float(n * n * history_length(scene))
+    return float(n * n) * _history_units(scene)
 
 
 def _basset_cost(scene, value):
-    return float(n_beads(scene) * history_length(scene))
+    return float(n_beads(scene)) * _history_units(scene)
 
 
 def _pairs_cost(scene, value):
