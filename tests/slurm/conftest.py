@@ -16,6 +16,15 @@ GOLDEN = Path(__file__).resolve().parent / "golden"
 FAKE = Path("/fake/My Project/it's \"quoted\" $HOME `x`")
 
 
+def fnv1a(text: str) -> str:
+    """32-bit FNV-1a of ``text`` in hex: how MPICH names a step's shared-memory segment
+    (``/dev/shm/mpich_shm_<fnv1a("JOBID.STEPID")>_<node>``, slurm/_mpich_shm.bash)."""
+    h = 2166136261
+    for byte in text.encode():
+        h = ((h ^ byte) * 16777619) & 0xFFFFFFFF
+    return f"{h:x}"
+
+
 def cluster_problem() -> str | None:
     """Why no Slurm cluster can run jobs here (None when one answers)."""
     for tool in ("sbatch", "sinfo", "scontrol", "scancel"):

@@ -11,17 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT  # tests/slurm/conftest.py
+from conftest import ROOT, fnv1a  # tests/slurm/conftest.py
 
 SCRIPT = ROOT / "slurm" / "_mpich_shm.bash"
 SHM = Path("/dev/shm")
-
-
-def fnv1a(text: str) -> str:
-    h = 2166136261
-    for byte in text.encode():
-        h = ((h ^ byte) * 16777619) & 0xFFFFFFFF
-    return f"{h:x}"
 
 
 def bash(body: str, **env: str) -> subprocess.CompletedProcess:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, SITES  # tests/slurm/conftest.py
+from conftest import ROOT, fnv1a, SITES  # tests/slurm/conftest.py
 
 pytestmark = [pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
 
@@ -266,13 +266,6 @@ def test_drain_and_scancel_then_resubmit_lose_nothing(tmp_path, reference):
     assert all(final[k] == v for k, v in cancelled.items())
     assert len(final) == total
     assert f"already done {len(cancelled)}" in logs_of(outdir)
-
-
-def fnv1a(text: str) -> str:
-    h = 2166136261
-    for byte in text.encode():
-        h = ((h ^ byte) * 16777619) & 0xFFFFFFFF
-    return f"{h:x}"
 
 
 def plant_stale_segments(job: str, steps: range) -> list[Path]:
