@@ -104,8 +104,11 @@ def context(profile: SiteProfile, target: Target, kind: str) -> dict[str, str]:
     """The values of the placeholders of template ``kind`` (already quoted for bash)."""
     array_size, shards = array_geometry(profile, target.shards)
     if profile.launcher == "srun":
-        launch = (f'srun --mpi={profile.srun_mpi} --cpus-per-task="$threads" '
-                  '--ntasks="$SLURM_NTASKS"')
+        # --kill-on-bad-exit: a rank that dies (OOM, a node problem) ends the step, as
+        # Hydra's mpiexec does; without it the master waits for that rank's batch until the
+        # walltime
+        launch = (f'srun --mpi={profile.srun_mpi} --kill-on-bad-exit=1 '
+                  '--cpus-per-task="$threads" --ntasks="$SLURM_NTASKS"')
     else:
         launch = f'{_words(profile.mpiexec)} -n "$SLURM_NTASKS"'
     if profile.numba_cache == "node-local":  # compile on every node, one process each

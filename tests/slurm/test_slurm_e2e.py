@@ -17,6 +17,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -330,3 +331,52 @@ def test_templates_remove_stale_mpich_segments_of_their_job(tmp_path, reference)
     finally:
         for p in planted:
             p.unlink(missing_ok=True)
+
+
+def rank_pids(job: str) -> dict[int, int]:
+    """{MPI rank: pid} of the runner ranks of ``job`` on this node, from their environment
+    (a rank's task processes inherit it too; a rank is the one whose parent is not a runner)."""
+    def read(pid: str, name: str) -> bytes:
+        try:
+            return Path("/proc", pid, name).read_bytes()
+        except OSError:
+            return b""
+
+    out = {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        env = dict(kv.split(b"=", 1) for kv in read(pid, "environ").split(b"\0") if b"=" in kv)
+        if env.get(b"SLURM_JOB_ID") != job.encode() or b"PMI_RANK" not in env:
+            continue
+        if b"run" not in read(pid, "cmdline").split(b"\0"):
+            continue
+        ppid = read(pid, "stat").rsplit(b")", 1)[-1].split()[1].decode()
+        if b"swimhpc" not in read(ppid, "cmdline"):
+            out[int(env[b"PMI_RANK"])] = int(pid)
+    return out
+
+
+def test_a_dead_rank_ends_the_step_and_a_resubmission_loses_nothing(tmp_path, reference):
+    """A worker rank killed by SIGKILL (what the OOM killer does) ends the whole step at once
+    (srun --kill-on-bad-exit), instead of leaving the master waiting for that rank's batch
+    until the walltime; the job fails, and submitting again finishes the campaign."""
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    prof = profile(tmp_path)
+    jobs = submit(prof, campaign, "single", env={"SWIMHPC_TEST_FAULTS": slow_faults()})
+    wait_results(outdir, 30, jobs["single"])
+    pids = rank_pids(jobs["single"])
+    assert sorted(pids) == [0, 1, 2], pids
+    killed = time.monotonic()
+    os.kill(pids[2], signal.SIGKILL)
+    states = wait_jobs(list(jobs.values()), outdir, 120)
+    log = logs_of(outdir)
+    assert time.monotonic() - killed < 60, log  # the walltime is 5 minutes
+    assert states[jobs["single"]] == "FAILED" and states[jobs["merge"]] != "COMPLETED", log
+    st = status(campaign)
+    assert not st["complete"] and st["corrupt_results"] == 0, st
+    before = snapshot(outdir)
+    jobs = submit(prof, campaign, "single")
+    finish(jobs, campaign, outdir, reference, 300)
+    final = snapshot(outdir)
+    assert all(final[k] == v for k, v in before.items())  # nothing redone or lost
+    assert len(final) == quickstart_plan()["tasks"]

@@ -115,7 +115,8 @@ def test_array_folds_shards_over_max_array_size():
 
 def test_launchers_and_caches():
     srun = render(parse_profile({}), fake_target(), ("single",))["single.sbatch"]
-    assert 'LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")' in srun
+    assert ('LAUNCH=(srun --mpi=pmi2 --kill-on-bad-exit=1 --cpus-per-task="$threads" '
+            '--ntasks="$SLURM_NTASKS")') in srun
     assert 'export NUMBA_CACHE_DIR="${TMPDIR:-/tmp}/swimhpc-numba-${USER:-$(id -u)}"' in srun
     assert '--ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup' in srun
     p = parse_profile({"launch": {"launcher": "mpiexec", "mpiexec": "'/opt/my mpi/mpiexec' -bind-to core"},

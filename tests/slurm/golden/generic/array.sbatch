@@ -117,7 +117,7 @@ warmup() {
 # the launcher of all tasks of the allocation ([launch].launcher); rank 0 is the master.
 # An array, not a function: run_bg must start the launcher itself (a function would run in
 # a background subshell, which is what would get the USR1)
-LAUNCH=(srun --mpi=pmi2 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")
+LAUNCH=(srun --mpi=pmi2 --kill-on-bad-exit=1 --cpus-per-task="$threads" --ntasks="$SLURM_NTASKS")
 # ... and every rank starts with USR1 ignored (an ignored signal stays ignored across exec):
 # a USR1 that comes before the runner has installed its handler, or after it has put the old
 # one back on its way out, is then harmless instead of killing that rank
