@@ -52,25 +52,31 @@ def _run(args: argparse.Namespace) -> int:
     from swimhpc.execution.control import StopFlag
 
     # First thing on every rank: a stop signal (Slurm's --signal may come early) drains the
-    # run instead of killing the process. The handlers stay installed until exit, so a late
-    # signal while shutting down is harmless too.
+    # run instead of killing the process. The handlers stay installed until the run is over;
+    # then the stop signals are ignored, because at interpreter shutdown CPython puts SIG_DFL
+    # back in place of Python handlers, and a late signal would kill the exiting process.
     stop = StopFlag(args.time_limit).install()
-    from swimhpc.execution.mpi import comm_world
-    from swimhpc.execution.session import parse_shard, run_campaign
+    try:
+        from swimhpc.execution.mpi import comm_world
+        from swimhpc.execution.session import parse_shard, run_campaign
 
-    comm = comm_world()
-    spec = _spec(args.campaign)  # every rank checks the file: bad input exits 2 everywhere
-    shard = parse_shard(args.shard)
-    if args.workers is not None and args.workers < 0:
-        from swimhpc.errors import InputError
+        comm = comm_world()
+        spec = _spec(args.campaign)  # every rank checks the file: bad input exits 2 everywhere
+        shard = parse_shard(args.shard)
+        if args.workers is not None and args.workers < 0:
+            from swimhpc.errors import InputError
 
-        raise InputError("--workers", f"must be >= 0, got {args.workers}")
-    report = run_campaign(spec, args.workers, shard, args.max_tasks, args.time_limit,
-                          quiet=args.quiet, comm=comm, retry_failed=args.retry_failed,
-                          stop=stop)
-    if comm is None or comm.Get_rank() == 0:
-        print(report.line())
-    return 0
+            raise InputError("--workers", f"must be >= 0, got {args.workers}")
+        report = run_campaign(spec, args.workers, shard, args.max_tasks, args.time_limit,
+                              quiet=args.quiet, comm=comm, retry_failed=args.retry_failed,
+                              stop=stop)
+        if comm is None or comm.Get_rank() == 0:
+            print(report.line())
+        return 0
+    finally:
+        from swimhpc.execution.control import ignore_stop_signals
+
+        ignore_stop_signals()
 
 
 def _status(args: argparse.Namespace) -> int:

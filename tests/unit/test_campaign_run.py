@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -190,6 +191,31 @@ def test_sigterm_drains_and_exits_0(tmp_path):
     assert set(scan.starts) == set(scan.records)  # every started task finished
     assert not [p for p in (out / "tasks").iterdir() if p.name.startswith(".")]
     assert _run(campaign, workers=2).ran == 21 - len(scan.records)
+    assert status(load_campaign(campaign))["complete"]
+
+
+def test_usr1_at_any_moment_never_kills_the_run(tmp_path):
+    """USR1 every 20 ms for the whole life of `swimhpc run` from its exec on (start-up with
+    USR1 ignored as the templates start ranks, dispatch, drain and interpreter shutdown, where
+    CPython would put SIG_DFL back): the run always drains and exits 0, and a second run
+    completes the campaign. (Linux: waits for the exec in /proc.)"""
+    campaign = write_campaign(tmp_path)
+    proc = subprocess.Popen(["bash", "-c", 'trap "" USR1; exec "$@"', "_", *SWIMHPC, "run",
+                             str(campaign), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    exe = Path(f"/proc/{proc.pid}/exe")
+    while "python" not in exe.resolve().name:  # bash has run its trap and exec'd Python
+        time.sleep(0.001)
+    sent = 0
+    end = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < end:
+        proc.send_signal(signal.SIGUSR1)
+        sent += 1
+        time.sleep(0.02)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, f"{proc.returncode} after {sent} signals: {stderr}"
+    assert sent > 10
+    _run(campaign, workers=2)
     assert status(load_campaign(campaign))["complete"]
 
 
