@@ -45,8 +45,9 @@ def init_timeout() -> float:
     except ValueError:
         raise InputError(INIT_TIMEOUT_ENV, f"must be a number of seconds, got {text!r}"
                          ) from None
-    if not value >= 0:
-        raise InputError(INIT_TIMEOUT_ENV, f"must be >= 0 (0: no limit), got {text!r}")
+    if not 0 <= value < 1e9:  # also NaN and inf
+        raise InputError(INIT_TIMEOUT_ENV, f"must be a finite number >= 0 (0: no limit), "
+                         f"got {text!r}")
     return value
 
 

@@ -19,7 +19,7 @@ def test_default_and_override(monkeypatch):
     assert init_timeout() == 0.0
 
 
-@pytest.mark.parametrize("bad", ["abc", "-1", "nan"])
+@pytest.mark.parametrize("bad", ["abc", "-1", "nan", "inf", "1e12"])
 def test_bad_values_name_the_variable(monkeypatch, bad):
     monkeypatch.setenv(INIT_TIMEOUT_ENV, bad)
     with pytest.raises(InputError, match=INIT_TIMEOUT_ENV):
