@@ -199,45 +199,44 @@ def main(argv=None):
 
     # ---- Fig. 4d ------------------------------------------------------------------------
     vs15 = R.get("sed_up15_dynamic-oseen", {}).get("v_s", PAPER["v_s15"])
-    rs = rows("fig4d_ci")
-    if rs:
+    def fig4(name, png, label, title_d, title_c):
+        """v_n/v_s (Fig. 4d) and the deformation fit (Fig. 4c) of campaign ``name`` over
+        T/tau_k: draws both figures, records the cost, returns (x, y, sign changes, A, Theta)."""
+        rs = rows(name)
+        if not rs:
+            return None
         x, y = paper.series_of(rs, "T_over_tau_k")
         y = y / vs15
         ch = paper.sign_changes(x, y, log=True)
+        _, A = paper.series_of(rs, "T_over_tau_k", "area_amplitude")
+        _, Th = paper.series_of(rs, "T_over_tau_k", "area_phase")
+        paper.line_figure(FIG / f"fig4d{png}.png", [{"x": x, "y": y, "label": label,
+                                                     "marks": [c for c, _ in ch]}],
+                          "T / tau_k", "v_n / v_s", title_d,
+                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
+        paper.line_figure(FIG / f"fig4c{png}.png", [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
+                                                    {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
+                          "T / tau_k", "", title_c, logx=True)
+        R[f"cost_{name}"] = cost(name)
+        return x, y, ch, A, Th
+
+    got = fig4("fig4d_ci", "", "current separation (CI)", "Fig. 4d: k = 30000, U = 0.992 (32 v_s)",
+               "Fig. 4c: deformation amplitude and phase")
+    if got:
+        x, y, ch, A, Th = got
         R["fig4d_sign_changes"] = ch
         R["fig4d_v_n_over_v_s"] = dict(zip(map(str, x), y.tolist()))
-        _, A = paper.series_of(rs, "T_over_tau_k", "area_amplitude")
-        _, Th = paper.series_of(rs, "T_over_tau_k", "area_phase")
         R["fig4c_area_amplitude"] = dict(zip(map(str, x), A.tolist()))
         R["fig4c_area_phase_over_pi"] = dict(zip(map(str, x), (Th / np.pi).tolist()))
-        paper.line_figure(FIG / "fig4d.png", [{"x": x, "y": y, "label": "current separation (CI)",
-                                               "marks": [c for c, _ in ch]}],
-                          "T / tau_k", "v_n / v_s", "Fig. 4d: k = 30000, U = 0.992 (32 v_s)",
-                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
-        paper.line_figure(FIG / "fig4c.png", [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
-                                              {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
-                          "T / tau_k", "", "Fig. 4c: deformation amplitude and phase", logx=True)
-        R["cost_fig4d_ci"] = cost("fig4d_ci")
-    rs = rows("fig4d_U10_ci")
-    if rs:
-        x, y = paper.series_of(rs, "T_over_tau_k")
-        y = y / vs15
-        ch = paper.sign_changes(x, y, log=True)
-        _, A = paper.series_of(rs, "T_over_tau_k", "area_amplitude")
-        _, Th = paper.series_of(rs, "T_over_tau_k", "area_phase")
+    got = fig4("fig4d_U10_ci", "_U10", "reference (retarded), U = 10",
+               "Fig. 4d read as U = 10 (U/v_s ~ 320), k = 30000",
+               "Fig. 4c (U = 10, retarded): deformation amplitude, phase")
+    if got:
+        x, y, ch, A, Th = got
         R["fig4d_U10"] = {"sign_changes": ch, "extrema": paper.extrema(x, y, log=True),
                           "v_n_over_v_s": dict(zip(map(str, x), y.tolist())),
                           "area_amplitude": dict(zip(map(str, x), A.tolist())),
                           "area_phase_over_pi": dict(zip(map(str, x), (Th / np.pi).tolist()))}
-        paper.line_figure(FIG / "fig4d_U10.png", [{"x": x, "y": y, "label": "reference (retarded), U = 10",
-                                                   "marks": [c for c, _ in ch]}],
-                          "T / tau_k", "v_n / v_s", "Fig. 4d read as U = 10 (U/v_s ~ 320), k = 30000",
-                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
-        paper.line_figure(FIG / "fig4c_U10.png", [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
-                                                  {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
-                          "T / tau_k", "", "Fig. 4c (U = 10, retarded): deformation amplitude, phase",
-                          logx=True)
-        R["cost_fig4d_U10_ci"] = cost("fig4d_U10_ci")
     rs = rows("fig4d_separation_ci")
     if rs:
         R["fig4d_separation"] = {f"{r['separation']}@{r['T_over_tau_k']:g}": r["v_n"] / vs15
