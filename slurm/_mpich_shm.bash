@@ -39,15 +39,17 @@ clear_stale_mpich_shm() {
     return 0
 }
 
-# clear_stale_mpich_shm_all_nodes: the same on every node of the allocation (one extra step
-# when the job has more than one node; the batch shell runs on the first node)
+# clear_stale_mpich_shm_all_nodes: the same on every node of the allocation: here in the
+# batch shell for a one-node job, else in one extra step with a task per node (and, if that
+# step fails, at least on this first node)
 clear_stale_mpich_shm_all_nodes() {
-    clear_stale_mpich_shm
-    if [ "${SLURM_JOB_NUM_NODES:-1}" -gt 1 ]; then
-        srun --nodes="$SLURM_JOB_NUM_NODES" --ntasks="$SLURM_JOB_NUM_NODES" \
+    if [ "${SLURM_JOB_NUM_NODES:-1}" -le 1 ]; then
+        clear_stale_mpich_shm
+    elif ! srun --nodes="$SLURM_JOB_NUM_NODES" --ntasks="$SLURM_JOB_NUM_NODES" \
             --ntasks-per-node=1 --cpus-per-task=1 bash -c \
-            "$(declare -f mpich_shm_hash clear_stale_mpich_shm); clear_stale_mpich_shm" \
-            || log "could not clear stale MPICH segments on every node (continuing)"
+            "$(declare -f mpich_shm_hash clear_stale_mpich_shm); clear_stale_mpich_shm"; then
+        log "could not clear stale MPICH segments on every node (continuing)"
+        clear_stale_mpich_shm
     fi
 }
 # ---- end of slurm/_mpich_shm.bash ------------------------------------------------------------

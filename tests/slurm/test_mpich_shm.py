@@ -64,3 +64,28 @@ def test_outside_a_job_does_nothing():
                            "clear_stale_mpich_shm; echo done", str(SCRIPT)],
                           capture_output=True, text=True, timeout=60, env=env)
     assert proc.returncode == 0 and proc.stdout == "done\n", proc.stderr
+
+
+@pytest.mark.skipif(not SHM.is_dir() or not os.access(SHM, os.W_OK), reason="no writable /dev/shm")
+@pytest.mark.parametrize("srun_works", [True, False])
+def test_multi_node_job_clears_through_a_step_or_at_least_here(tmp_path, srun_works):
+    """With more than one node the clean-up runs as one srun step (a task per node; here a
+    fake srun that runs the task locally); if that step fails, the batch node is still
+    cleared."""
+    fake = tmp_path / "srun"
+    fake.write_text("#!/bin/bash\necho srun \"$@\" >> \"$SRUN_LOG\"\n" + (
+        'while [ "$1" != bash ]; do shift; done\nexec "$@"\n' if srun_works else "exit 1\n"))
+    fake.chmod(0o755)
+    job = "4000000125"
+    seg = SHM / f"mpich_shm_{fnv1a(f'{job}.0')}_0"
+    try:
+        seg.touch()
+        proc = bash("clear_stale_mpich_shm_all_nodes", SLURM_JOB_ID=job, SLURM_JOB_NUM_NODES="2",
+                    PATH=f"{tmp_path}:{os.environ['PATH']}", SRUN_LOG=str(tmp_path / "log"))
+        assert proc.returncode == 0, proc.stderr
+        assert not seg.exists()
+        assert "--ntasks-per-node=1" in (tmp_path / "log").read_text()
+        assert ("could not clear" in proc.stderr) is not srun_works
+        assert proc.stderr.count("removed 1 stale") == 1  # once, by the step or here
+    finally:
+        seg.unlink(missing_ok=True)
