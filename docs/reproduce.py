@@ -5,7 +5,8 @@
     .venv/bin/python docs/reproduce.py              # analyse what is there (missing: "not run")
     .venv/bin/python docs/reproduce.py --run --only fig3b_separation_ci sedimentation_ci
 
-Writes PNGs to docs/figures/paper/, every number to docs/figures/paper/results.json and the
+Writes PNGs to docs/figures/paper/, every number to docs/figures/paper/results.json (merged: the
+keys of campaigns not run here are kept as written earlier; `_computed` dates each key) and the
 tables (markdown) to stdout. docs/REPRODUCTION.md quotes these numbers; each table row names
 the results.json key it comes from. The paper's values are written here only to compare.
 """
@@ -13,6 +14,7 @@ the results.json key it comes from. The paper's values are written here only to 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import subprocess
@@ -87,6 +89,8 @@ def main(argv=None):
     ap.add_argument("--run", action="store_true", help="run and merge the reduced campaigns first")
     ap.add_argument("--only", nargs="*", help="campaign names (default: all reduced ones)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--refit-costs", action="store_true",
+                    help="refit the cost rates to the runs present (default: keep the stored rates)")
     args = ap.parse_args(argv)
     if args.run:
         run_campaigns(args.only or REDUCED, args.workers)
@@ -397,17 +401,23 @@ def main(argv=None):
         R[f"cost_{name}_ci"] = cost(f"{name}_ci")
 
     # ---- costs of everything that ran -----------------------------------------------------
-    R["cost"] = {n: cost(n) for n in REDUCED if (RUNS / n / "plan.npz").exists()}
-    rates = paper.cost_rates([RUNS / n for n in REDUCED if (RUNS / n / "plan.npz").exists()])
+    out = FIG / "results.json"
+    old = json.loads(out.read_text()) if out.exists() else {}
+    ran = [n for n in REDUCED if (RUNS / n / "plan.npz").exists()]
+    R["cost"] = {**old.get("cost", {}), **{n: cost(n) for n in ran}}
+    rates = paper.cost_rates([RUNS / n for n in ran])
+    if not args.refit_costs and "cost_rates" in old:
+        rates = old["cost_rates"]  # fitted to all reduced runs; a partial rerun does not refit
     R["cost_rates"] = rates
     est = {}
-    if math.isfinite(rates.get("r0_s", math.nan)) and math.isfinite(rates.get("r1_s", math.nan)):
+    if math.isfinite(rates.get("r0_s") or math.nan) and math.isfinite(rates.get("r1_s") or math.nan):
         for f in sorted(CAMPAIGNS.glob("*.toml")):
             try:
                 est[f.stem] = paper.estimate_campaign_cost(f, rates)
             except Exception as exc:  # a campaign of another solver, or one that does not plan
                 est[f.stem] = {"error": str(exc)}
-    R["cost_estimate"] = est
+    R["cost_estimate"] = est or old.get("cost_estimate", {})
+    est = R["cost_estimate"]
     lines = ["| campaign (reduced / full) | tasks | measured core-h (reduced) | est. core-h (reduced) | est. core-h (full) |",
              "|---|---|---|---|---|"]
     for n in REDUCED:
@@ -419,11 +429,16 @@ def main(argv=None):
                      f"{e_ci.get('tasks', '-')} / {e_full.get('tasks', '-')} | {meas} | "
                      f"{e_ci.get('core_hours', float('nan')):.3f} | {e_full.get('core_hours', float('nan')):.1f} |")
     (FIG / "cost_table.md").write_text("\n".join(lines) + "\n")
-    out = FIG / "results.json"
+    # Keys of campaigns whose runs are not here (an earlier machine's runs/) are kept as they
+    # were written, so a partial rerun updates its own keys and loses nothing; "_computed"
+    # records when each key was last computed from runs.
+    stamp = datetime.date.today().isoformat()
+    computed = {**old.get("_computed", {}), **{k: stamp for k in R if k not in ("paper", "_computed")}}
+    R = {**old, **R, "_computed": computed}
     out.write_text(json.dumps(_num(R), indent=1, sort_keys=True, default=str) + "\n")
-    print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost")}), indent=1, default=str))
+    print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost") and k in computed
+                           and computed[k] == stamp}), indent=1, default=str))
     print(f"wrote {out}")
-
 
 if __name__ == "__main__":
     main()
