@@ -34,6 +34,9 @@ CAMPAIGNS = ROOT / "campaigns" / "paper"
 RUNS = ROOT / "runs" / "paper"
 FIG = ROOT / "docs" / "figures" / "paper"
 
+SPRINGS = (("written", "as-written"), ("pair", "pair"), ("hooke", "hooke"))
+GRADED_FIG3B = [f"fig3b_graded_up{rho}_{tag}_ci" for rho in (15, 5) for tag, _ in SPRINGS]
+
 # The order is the compute priority of issue 6 (cheap first within a priority).
 REDUCED = [
     "sedimentation_ci", "sedimentation_ring_ci", "fig2_ci",
@@ -43,6 +46,9 @@ REDUCED = [
     "appB_ci", "fig3b_basset_ci", "fig3b_hydro_ci", "fig3b_springs_ci",
     "phase_ring_U_eps_ci", "phase_tetra_U_rho_ci", "phase_tetra_U_T_ci",
     "fig10b_k2000_ci", "fig10b_k8000_ci",
+    # issue 12: the reference model with the graded whole history at the paper's dt = 2.5e-4,
+    # 40 periods (each file brackets one rise threshold)
+    *GRADED_FIG3B, "fig9_graded_ci", "fig10a_graded_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
     "appB_lbm_beads_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
 ]
@@ -203,6 +209,37 @@ def main(argv=None):
                                          for r in rs if r["status"] == "ok"}
             R[f"cost_fig3b_{tag}_ci"] = cost(f"fig3b_{tag}_ci")
 
+    # ---- Fig. 3b with the graded whole-history reference model (issue 12) ----------------
+    # One campaign per (rho/rho_f, spring convention), its U/v_s values bracketing the rise
+    # threshold; U/v_s is in the v_s of the campaign's own sedimentation stage (same numerics).
+    curves = []
+    for rho in (15, 5):
+        for tag, spring in SPRINGS:
+            name = f"fig3b_graded_up{rho}_{tag}_ci"
+            cube = paper.open_cube(RUNS / name)
+            if cube is None:
+                continue
+            x = cube.U_over_v_s.values
+            y = cube.v_n_over_v_s.isel(rho_over_rho_f=0).values
+            thr, (lo, hi) = paper.rise_threshold(x, y, log=True), paper.bracket(x, y)
+            vs = float(abs(cube.v_s.values.flat[0]))
+            R[f"fig3b_graded_up{rho}_{tag}"] = {
+                "spring_convention": spring, "threshold": thr, "bracket": [lo, hi],
+                "bracket_halfwidth_percent": 100.0 * (hi - lo) / (hi + lo),
+                "v_s_40periods": vs, "threshold_U": thr * vs,
+                "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+            R[f"cost_{name}"] = cost(name)
+            curves.append({"x": x, "y": y, "label": f"up, {rho}, {spring}", "marks": [thr],
+                           "style": "o-" if rho == 15 else "s--"})
+    for tag, _ in SPRINGS:  # the rho/rho_f = 5 threshold in units of v_s,15 (same springs)
+        e5, e15 = R.get(f"fig3b_graded_up5_{tag}"), R.get(f"fig3b_graded_up15_{tag}")
+        if e5 and e15:
+            e5["threshold_in_v_s15"] = e5["threshold_U"] / e15["v_s_40periods"]
+    if curves:
+        paper.line_figure(FIG / "fig3b_graded.png", curves, "U / v_s (own v_s)", "v_n / v_s",
+                          "Fig. 3b near the rise: graded whole history, dt 2.5e-4, 40 periods",
+                          logx=True, vlines=[(160, "paper up/15"), (210, "paper up/5")])
+
     # ---- Fig. 4d ------------------------------------------------------------------------
     vs15 = R.get("sed_up15_dynamic-oseen", {}).get("v_s", PAPER["v_s15"])
     def fig4(name, png, label, title_d, title_c):
@@ -321,6 +358,24 @@ def main(argv=None):
     if curves:
         paper.line_figure(FIG / "fig10a.png", curves, "U / 0.031", "v_n / v_s (ring, own v_s)",
                           "Fig. 10a: ring, eps = 1 (reduced accuracy)", vlines=[(225, "paper 225")])
+    # graded whole-history reference model near the ring's two thresholds (issue 12)
+    for name, axis, key in (("fig9_graded_ci", "eps", "fig9_graded"),
+                            ("fig10a_graded_ci", "U", "fig10a_graded")):
+        rs = rows(name)
+        if not rs:
+            continue
+        x, y = paper.series_of(rs, axis)
+        thr, (lo, hi) = paper.rise_threshold(x, y, log=False), paper.bracket(x, y)
+        R[key] = {"threshold": thr, "bracket": [lo, hi], "v_n": dict(zip(map(str, x), y.tolist())),
+                  "v_n_over_v_s": dict(zip(map(str, x), (y / vs_ring).tolist()))}
+        if axis == "U":
+            R[key].update({"U_over_paper_v_s": thr / PAPER["v_s_ring"], "U_over_our_v_s": thr / vs_ring})
+        R[f"cost_{name}"] = cost(name)
+        paper.line_figure(FIG / f"{key}.png", [{"x": x, "y": y / vs_ring, "label": "graded whole history",
+                                                "marks": [thr]}],
+                          axis, "v_n / v_s (ring, own v_s)",
+                          f"{'Fig. 9 (U = 20)' if axis == 'eps' else 'Fig. 10a (eps = 1)'}: ring near the rise, "
+                          "graded, dt 2.5e-4, 40 periods")
     rs = rows("fig9_separation_ci")
     if rs:
         R["ring_separation"] = {f"{r['separation']}@U={r['U']:g},eps={r['eps']:g}": r["v_n"]
