@@ -48,7 +48,7 @@ REDUCED = [
     "fig10b_k2000_ci", "fig10b_k8000_ci",
     # issue 12: the reference model with the graded whole history at the paper's dt = 2.5e-4,
     # 40 periods (each file brackets one rise threshold)
-    *GRADED_FIG3B, "fig9_graded_ci", "fig10a_graded_ci",
+    *GRADED_FIG3B, "fig9_graded_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
     "appB_lbm_beads_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
 ]
@@ -365,13 +365,16 @@ def main(argv=None):
         if not rs:
             continue
         x, y = paper.series_of(rs, axis)
+        sed_rs = [r for r in rows(name, "sedimentation") if r["status"] == "ok"]
+        vs = abs(sed_rs[0]["v_n"]) if sed_rs else vs_ring  # the stage of the same numerics
         thr, (lo, hi) = paper.rise_threshold(x, y, log=False), paper.bracket(x, y)
-        R[key] = {"threshold": thr, "bracket": [lo, hi], "v_n": dict(zip(map(str, x), y.tolist())),
-                  "v_n_over_v_s": dict(zip(map(str, x), (y / vs_ring).tolist()))}
+        R[key] = {"threshold": thr, "bracket": [lo, hi], "v_s_40periods": vs,
+                  "v_n": dict(zip(map(str, x), y.tolist())),
+                  "v_n_over_v_s": dict(zip(map(str, x), (y / vs).tolist()))}
         if axis == "U":
-            R[key].update({"U_over_paper_v_s": thr / PAPER["v_s_ring"], "U_over_our_v_s": thr / vs_ring})
+            R[key].update({"U_over_paper_v_s": thr / PAPER["v_s_ring"], "U_over_our_v_s": thr / vs})
         R[f"cost_{name}"] = cost(name)
-        paper.line_figure(FIG / f"{key}.png", [{"x": x, "y": y / vs_ring, "label": "graded whole history",
+        paper.line_figure(FIG / f"{key}.png", [{"x": x, "y": y / vs, "label": "graded whole history",
                                                 "marks": [thr]}],
                           axis, "v_n / v_s (ring, own v_s)",
                           f"{'Fig. 9 (U = 20)' if axis == 'eps' else 'Fig. 10a (eps = 1)'}: ring near the rise, "
@@ -442,13 +445,15 @@ def main(argv=None):
                                                for u in cube.U.values}
         R["cost_phase_ring_U_eps_ci"] = cost("phase_ring_U_eps_ci")
     for name, ydim, ylab in (("phase_tetra_U_rho", "rho_over_rho_f", "rho / rho_f"),
+                             ("phase_tetra_U_rho_graded", "rho_over_rho_f", "rho / rho_f"),
                              ("phase_tetra_U_T", "T_over_tau_k", "T / tau_k")):
         cube = paper.open_cube(RUNS / f"{name}_ci")
         if cube is None:
             continue
         z = cube.v_n_over_v_s.transpose(ydim, "U_over_v_s").values
         paper.phase_figure(FIG / f"{name}.png", cube.U_over_v_s.values, cube[ydim].values, z,
-                           "U / v_s", ylab, f"Tetrahedron up: v_n / v_s over U/v_s x {ylab}",
+                           "U / v_s", ylab, f"Tetrahedron up: v_n / v_s over U/v_s x {ylab}"
+                           + (" (graded, dt 2.5e-4, 40 T)" if name.endswith("graded") else ""),
                            logx=True, logy=True)
         R[f"{name}_rise"] = {f"{v:g}": paper.rise_threshold(cube.U_over_v_s.values,
                                                             cube.v_n_over_v_s.sel({ydim: v}).values, log=True)

@@ -99,8 +99,8 @@ def test_bold_numbers_are_their_keys_values(row):
 
 def test_the_readme_thresholds_are_the_reproduction_entries():
     readme = (ROOT / "README.md").read_text()
-    up = RESULTS["fig3b_rise_up15"]["retarded"]["threshold"]
-    pair = RESULTS["fig3b_pair_rise_up15"]["threshold"]
+    up = RESULTS["fig3b_graded_up15_written"]["threshold"]
+    pair = RESULTS["fig3b_graded_up15_pair"]["threshold"]
     assert f"rises above {round(up)} v_s" in readme
     assert f"or {round(pair)} v_s with the pair spring convention" in readme
     assert RESULTS["fig3b_rise_up15"]["current"]["threshold"] is None
