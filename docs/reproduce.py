@@ -49,6 +49,7 @@ REDUCED = [
     # issue 12: the reference model with the graded whole history at the paper's dt = 2.5e-4,
     # 40 periods (each file brackets one rise threshold)
     *GRADED_FIG3B, "fig9_graded_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
+    "fig4d_U10_graded_ci", "appB_graded_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
     "appB_lbm_beads_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
 ]
@@ -285,6 +286,23 @@ def main(argv=None):
         R["fig4d_separation"] = {f"{r['separation']}@{r['T_over_tau_k']:g}": r["v_n"] / vs15
                                  for r in rs if r["status"] == "ok"}
 
+    # graded whole-history reference model near the two sign changes (issue 12); v_n/v_s with
+    # the 40-period v_s of the same numerics (fig3b_graded_up15_written; k = 15000 there, the
+    # near-rigid tetrahedron's v_s does not depend on k at this precision)
+    rs = rows("fig4d_U10_graded_ci")
+    if rs:
+        vsg = R.get("fig3b_graded_up15_written", {}).get("v_s_40periods", vs15)
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vsg
+        ch = paper.sign_changes(x, y, log=True)
+        R["fig4d_U10_graded"] = {"sign_changes": ch, "v_s": vsg,
+                                 "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+        R["cost_fig4d_U10_graded_ci"] = cost("fig4d_U10_graded_ci")
+        paper.line_figure(FIG / "fig4d_U10_graded.png", [{"x": x, "y": y, "label": "graded whole history",
+                                                           "marks": [c for c, _ in ch]}],
+                          "T / tau_k", "v_n / v_s", "Fig. 4d (U = 10, k = 30000) near the sign changes, graded",
+                          logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
+
     # ---- Fig. 5 -------------------------------------------------------------------------
     curves = []
     for k in (15000, 30000, 60000, "30000_retarded"):
@@ -413,6 +431,29 @@ def main(argv=None):
         paper.line_figure(FIG / "appB_v_n.png", c1, "alpha", "v_n", "App. B: v_n vs alpha (U = 10)")
         paper.line_figure(FIG / "appB_area.png", c2, "alpha", "A-bar", "App. B: A-bar vs alpha", hlines=())
         R["cost_appB_ci"] = cost("appB_ci")
+
+    # appendix B with the graded whole-history reference model (issue 12): v_s per alpha from
+    # the campaign's own sedimentation stage
+    cube = paper.open_cube(RUNS / "appB_graded_ci")
+    rs = rows("appB_graded_ci")
+    if cube is not None and rs:
+        c1, c2 = [], []
+        for rho in cube.rho_over_rho_f.values:
+            x = cube.alpha.values
+            y = cube.v_n.sel(rho_over_rho_f=rho).values
+            vs = np.abs(cube.v_s.sel(rho_over_rho_f=rho).values)
+            xa, A = paper.series_of(rs, "alpha", "area_amplitude", where={"rho_over_rho_f": float(rho)})
+            R[f"appB_graded_rho{rho:g}"] = {"v_n": dict(zip(map(str, x), y.tolist())),
+                                            "v_s": dict(zip(map(str, x), vs.tolist())),
+                                            "v_n_over_v_s": dict(zip(map(str, x), (y / vs).tolist())),
+                                            "area_amplitude": dict(zip(map(str, xa), A.tolist()))}
+            c1.append({"x": x, "y": y / vs, "label": f"rho-bar/rho_f = {rho:g}"})
+            c2.append({"x": xa, "y": A, "label": f"rho-bar/rho_f = {rho:g}"})
+        paper.line_figure(FIG / "appB_graded_v_n.png", c1, "alpha", "v_n / v_s",
+                          "App. B: v_n/v_s vs alpha (U = 10), graded whole history")
+        paper.line_figure(FIG / "appB_graded_area.png", c2, "alpha", "A-bar",
+                          "App. B: A-bar vs alpha, graded whole history", hlines=())
+        R["cost_appB_graded_ci"] = cost("appB_graded_ci")
 
     # ---- appendix B, Fig. B1: lattice Boltzmann next to the bead model (alpha = 0.6) -----
     rb, rl, rr = rows("appB_lbm_beads_ci"), rows("appB_lbm_ci"), rows("appB_lbm_resolution_ci")
