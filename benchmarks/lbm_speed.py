@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 from swimhpc.compiled import njit
 from swimhpc.lbm import collision, layout, stream
-from swimhpc.lbm.collision import RB
+from swimhpc.lbm.collision import RB, node_moments
 from swimhpc.lbm.lattice import CX, CY, CZ, W
 from swimhpc.lbm.stepper import raw_state, set_equilibrium
 
@@ -121,13 +121,7 @@ class RolledBGK(NamedTuple):
 @njit(inline="always")
 def rolled_bgk(rb, k, idx, fx, fy, fz, par):
     """BGK with Guo forcing, the equations of swimhpc.lbm.collision as loops over q."""
-    drho = jx = jy = jz = 0.0
-    for q in range(19):
-        h = np.float64(rb[q * RB + k])
-        drho += h
-        jx += CX[q] * h
-        jy += CY[q] * h
-        jz += CZ[q] * h
+    drho, jx, jy, jz = node_moments(rb, RB, k)
     rho = 1.0 + drho
     ux = (jx + 0.5 * fx) / rho
     uy = (jy + 0.5 * fy) / rho

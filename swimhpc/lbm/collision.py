@@ -146,6 +146,35 @@ def _moments_pair(rb, k, p, acc):
 
 
 @njit(inline="always")
+def node_moments(buf, stride, k):
+    """(sum_q h_q, sum_q c_q h_q) = (drho, jx, jy, jz) of one node whose 19 populations lie
+    at buf[q * stride + k] (a row buffer: stride RB; the planes: stride pitch), summed in
+    float64. A loop over q, for the diagnostics and the variable-density redo; the fused
+    step's collisions use the unrolled pairs of :func:`velocity`. A non-finite population
+    makes drho non-finite."""
+    drho = 0.0
+    jx = 0.0
+    jy = 0.0
+    jz = 0.0
+    for q in range(19):
+        h = np.float64(buf[q * stride + k])
+        drho += h
+        jx += CX[q] * h
+        jy += CY[q] * h
+        jz += CZ[q] * h
+    return drho, jx, jy, jz
+
+
+@njit(inline="always")
+def node_force(fx0, fy0, fz0, field, idx):
+    """The force on the flat node ``idx``: the drive (fx0, fy0, fz0) plus the force field
+    (x, y, z interleaved; None: no field, folded away at compile time)."""
+    if field is None:
+        return fx0, fy0, fz0
+    return fx0 + field[3 * idx], fy0 + field[3 * idx + 1], fz0 + field[3 * idx + 2]
+
+
+@njit(inline="always")
 def velocity(rb, k, fx, fy, fz):
     """(rho, drho, ux, uy, uz) of the node k of a row buffer; drho = rho - 1 = sum h."""
     acc = (np.float64(rb[k]), 0.0, 0.0, 0.0)

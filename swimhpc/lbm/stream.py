@@ -43,7 +43,7 @@ from numba import prange, types
 from numba.extending import intrinsic
 
 from swimhpc.compiled import njit
-from swimhpc.lbm.collision import CHUNK, RB, collide
+from swimhpc.lbm.collision import CHUNK, RB, collide, node_force, node_moments
 from swimhpc.lbm.lattice import CX, CY, CZ
 
 #: fast-math flags of the kernels: no NaN/inf/signed-zero assumptions let LLVM drop the
@@ -309,29 +309,11 @@ def plane_stats(planes, grid, solid, drive, field, u_ref, out):
                 if solid is not None and solid[idx] != 0:
                     continue
                 nodes += 1
-                drho = 0.0
-                jx = 0.0
-                jy = 0.0
-                jz = 0.0
-                finite = True
-                for q in range(19):
-                    h = np.float64(planes[q * pitch + idx])
-                    if not np.isfinite(h):
-                        finite = False
-                    drho += h
-                    jx += CX[q] * h
-                    jy += CY[q] * h
-                    jz += CZ[q] * h
-                if not finite:
+                drho, jx, jy, jz = node_moments(planes, pitch, idx)
+                if not np.isfinite(drho):
                     bad += 1
                     continue
-                fx = fx0
-                fy = fy0
-                fz = fz0
-                if field is not None:
-                    fx += field[3 * idx]
-                    fy += field[3 * idx + 1]
-                    fz += field[3 * idx + 2]
+                fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
                 rho = 1.0 + drho
                 mx = jx - 0.5 * fx
                 my = jy - 0.5 * fy
@@ -368,23 +350,8 @@ def velocity_field(planes, grid, drive, field, rho_out, u_out):
         for y in range(ny):
             for z in range(nz):
                 idx = (x * ny + y) * nz + z
-                drho = 0.0
-                jx = 0.0
-                jy = 0.0
-                jz = 0.0
-                for q in range(19):
-                    h = np.float64(planes[q * pitch + idx])
-                    drho += h
-                    jx += CX[q] * h
-                    jy += CY[q] * h
-                    jz += CZ[q] * h
-                fx = fx0
-                fy = fy0
-                fz = fz0
-                if field is not None:
-                    fx += field[3 * idx]
-                    fy += field[3 * idx + 1]
-                    fz += field[3 * idx + 2]
+                drho, jx, jy, jz = node_moments(planes, pitch, idx)
+                fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
                 rho = 1.0 + drho
                 rho_out[idx] = rho
                 u_out[3 * idx] = (jx - 0.5 * fx) / rho

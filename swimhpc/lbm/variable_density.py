@@ -39,7 +39,7 @@ import numpy as np
 
 from swimhpc.compiled import njit
 from swimhpc.lbm import collision
-from swimhpc.lbm.collision import MF, RB
+from swimhpc.lbm.collision import MF, RB, node_force, node_moments
 from swimhpc.lbm.lattice import CS2, CX, CY, CZ, C, W
 
 #: flags of the ``interior`` buffer: far (0), phi > 0 (1), a lattice neighbour of such a node
@@ -124,16 +124,7 @@ def density_and_gradient(mask, phi, idx, nx, ny, nz, contrast):
 def vd_mrt(rb, k, idx, fx, fy, fz, par):
     rho, gx, gy, gz = density_and_gradient(par.mask, par.phi, idx, par.nx, par.ny, par.nz,
                                            par.contrast)
-    s0 = 0.0
-    jx = 0.0
-    jy = 0.0
-    jz = 0.0
-    for q in range(19):
-        h = rb[q * RB + k]
-        s0 += h
-        jx += CX[q] * h
-        jy += CY[q] * h
-        jz += CZ[q] * h
+    s0, jx, jy, jz = node_moments(rb, RB, k)
     inv = 1.0 / rho
     ux = (jx + 0.5 * fx) * inv
     uy = (jy + 0.5 * fy) * inv
@@ -303,9 +294,7 @@ def collide_flagged(src, dst, pitch, shape, nodes, n, par, drive, field, macro, 
         x = idx // (ny * nz)
         for q in range(19):
             rb[q * RB] = src[q * pitch + _neighbour(x, y, z, -CX[q], -CY[q], -CZ[q], nx, ny, nz)]
-        fx = fx0 + field[3 * idx]
-        fy = fy0 + field[3 * idx + 1]
-        fz = fz0 + field[3 * idx + 2]
+        fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
         rho, ux, uy, uz = vd_mrt(rb, 0, idx, fx, fy, fz, par)
         for q in range(19):
             dst[q * pitch + idx] = rb[q * RB]
