@@ -48,7 +48,7 @@ REDUCED = [
     "fig10b_k2000_ci", "fig10b_k8000_ci",
     # issue 12: the reference model with the graded whole history at the paper's dt = 2.5e-4,
     # 40 periods (each file brackets one rise threshold)
-    *GRADED_FIG3B, "fig9_graded_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
+    *GRADED_FIG3B, "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
     "appB_lbm_beads_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
@@ -397,6 +397,13 @@ def main(argv=None):
                           axis, "v_n / v_s (ring, own v_s)",
                           f"{'Fig. 9 (U = 20)' if axis == 'eps' else 'Fig. 10a (eps = 1)'}: ring near the rise, "
                           "graded, dt 2.5e-4, 40 periods")
+    rs = rows("fig9_graded_dt_ci")  # the time-step check of fig9_graded_ci (dt 1.25e-4)
+    if rs:
+        vs = R.get("fig9_graded", {}).get("v_s_40periods", vs_ring)
+        x, y = paper.series_of(rs, "eps")
+        R["fig9_graded_dt"] = {"dt": 1.25e-4, "v_n": dict(zip(map(str, x), y.tolist())),
+                               "v_n_over_v_s": dict(zip(map(str, x), (y / vs).tolist()))}
+        R["cost_fig9_graded_dt_ci"] = cost("fig9_graded_dt_ci")
     rs = rows("fig9_separation_ci")
     if rs:
         R["ring_separation"] = {f"{r['separation']}@U={r['U']:g},eps={r['eps']:g}": r["v_n"]
