@@ -74,7 +74,7 @@ def main() -> None:
                                                   drive, field, macro), rep)
     t_vd = median_time(lambda: vd.collide_flagged(
         st.planes[0], st.planes[1], st.layout.pitch, st.shape, c._nodes, c._n_flagged,
-        c.vd_par, drive, field, macro, c._rb), rep, 5)
+        c.vd_par, drive, field, macro), rep, 5)
     shear, bend, vol = c.terms
     parts = {}
     parts["neo-Hookean (membrane)"] = median_time(

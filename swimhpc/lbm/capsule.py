@@ -37,7 +37,6 @@ from swimhpc.lbm import capsule_observables as co
 from swimhpc.lbm import ibm, membrane, units
 from swimhpc.lbm.boxes import add_weighted, clear_box, clear_box3, sum_box
 from swimhpc.lbm import variable_density as vd
-from swimhpc.lbm.collision import RB
 from swimhpc.lbm.forcing import BalancedDrive
 from swimhpc.lbm.interior import mark_nodes, volume_fractions
 from swimhpc.lbm.stepper import Coupling
@@ -163,7 +162,6 @@ class CapsuleCoupling(Coupling):
             stepper.drive = BalancedDrive(stepper.drive)
         if self.scene.effects["density_contrast"]:
             self.vd_par = vd.parameters(stepper.par, self.mask, self.phi, self.contrast)
-            self._rb = np.zeros(19 * RB)
             self._flagged()
             if stepper.state.step == 0:
                 u = (0.0, stepper.drive.initial_velocity(), 0.0)
@@ -195,7 +193,7 @@ class CapsuleCoupling(Coupling):
             vd.collide_flagged(state.planes[(n - 1) % 2], state.current, state.layout.pitch,
                                state.shape, self._nodes, self._n_flagged, self.vd_par,
                                self.stepper.force(n), self.field.reshape(-1),
-                               (state.rho.reshape(-1), state.u.reshape(-1)), self._rb)
+                               (state.rho.reshape(-1), state.u.reshape(-1)))
         ibm.interpolate(state.u, self.x, self.velocity)
         self.x += self.velocity
         self._update_interior()

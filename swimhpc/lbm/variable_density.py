@@ -36,6 +36,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
 from swimhpc.compiled import njit
 from swimhpc.lbm import collision
@@ -277,29 +278,35 @@ def flagged_nodes(mask, x0, x1, y0, y1, z0, z1, out):
     return n
 
 
-@njit
-def collide_flagged(src, dst, pitch, shape, nodes, n, par, drive, field, macro, rb):
+FLAGGED_BLOCK = 512   # flagged nodes per parallel work item (each owns its row buffer)
+
+
+@njit(parallel=True)
+def collide_flagged(src, dst, pitch, shape, nodes, n, par, drive, field, macro):
     """Redo step n at the flagged nodes with the variable-density collision: pull their
     populations from ``src`` (the post-collision planes of step n - 1), collide with ``par``
     (:class:`VariableDensityMRT`) and the force drive + field, and overwrite what the fluid's
     fused step wrote into ``dst`` and into the macroscopic output ``macro`` = (rho, u) (flat
     views). Far from the capsule the fluid's own (vectorised) collision stands; the flagged
-    nodes are a box around the capsule. ``rb``: a row buffer of 19 * RB elements."""
+    nodes are a box around the capsule. Parallel over blocks of FLAGGED_BLOCK nodes, each
+    with its own row buffer (the nodes are distinct, so no two threads write one place)."""
     nx, ny, nz = shape
     fx0, fy0, fz0 = drive
-    for i in range(n):
-        idx = nodes[i]
-        z = idx % nz
-        y = (idx // nz) % ny
-        x = idx // (ny * nz)
-        for q in range(19):
-            rb[q * RB] = src[q * pitch + _neighbour(x, y, z, -CX[q], -CY[q], -CZ[q], nx, ny, nz)]
-        fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
-        rho, ux, uy, uz = vd_mrt(rb, 0, idx, fx, fy, fz, par)
-        for q in range(19):
-            dst[q * pitch + idx] = rb[q * RB]
-        rho_out, u_out = macro
-        rho_out[idx] = rho
-        u_out[3 * idx] = ux
-        u_out[3 * idx + 1] = uy
-        u_out[3 * idx + 2] = uz
+    rho_out, u_out = macro
+    for b in prange((n + FLAGGED_BLOCK - 1) // FLAGGED_BLOCK):
+        rb = np.empty(19 * RB)
+        for i in range(b * FLAGGED_BLOCK, min(n, (b + 1) * FLAGGED_BLOCK)):
+            idx = nodes[i]
+            z = idx % nz
+            y = (idx // nz) % ny
+            x = idx // (ny * nz)
+            for q in range(19):
+                rb[q * RB] = src[q * pitch + _neighbour(x, y, z, -CX[q], -CY[q], -CZ[q], nx, ny, nz)]
+            fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
+            rho, ux, uy, uz = vd_mrt(rb, 0, idx, fx, fy, fz, par)
+            for q in range(19):
+                dst[q * pitch + idx] = rb[q * RB]
+            rho_out[idx] = rho
+            u_out[3 * idx] = ux
+            u_out[3 * idx + 1] = uy
+            u_out[3 * idx + 2] = uz

@@ -224,7 +224,7 @@ def test_redoing_the_flagged_nodes_equals_the_fused_variable_density_step():
     n = vd.flagged_nodes(mask, 0, shape[0], 0, shape[1], 0, shape[2], nodes)
     assert n == (mask != vd.OUTSIDE).sum() > 0
     vd.collide_flagged(src, got, layout.pitch, shape, nodes, n, par, drive,
-                       field.reshape(-1), macro, np.zeros(19 * collision.RB))
+                       field.reshape(-1), macro)
     flagged = (mask != vd.OUTSIDE).reshape(-1)
     g, w = lay.view(got, layout).reshape(Q, -1), lay.view(want, layout).reshape(Q, -1)
     np.testing.assert_allclose(g[:, flagged], w[:, flagged], rtol=0, atol=1e-15)
