@@ -44,7 +44,7 @@ REDUCED = [
     "phase_ring_U_eps_ci", "phase_tetra_U_rho_ci", "phase_tetra_U_T_ci",
     "fig10b_k2000_ci", "fig10b_k8000_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
-    "appB_lbm_beads_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
+    "appB_lbm_beads_ci", "appB_lbm_beads_graded_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
 ]
 
 PAPER = {  # the paper's values, for the side-by-side columns only
@@ -358,9 +358,12 @@ def main(argv=None):
 
     # ---- appendix B, Fig. B1: lattice Boltzmann next to the bead model (alpha = 0.6) -----
     rb, rl, rr = rows("appB_lbm_beads_ci"), rows("appB_lbm_ci"), rows("appB_lbm_resolution_ci")
+    rg = rows("appB_lbm_beads_graded_ci")
     curves = []
     for key, name, rs, label in (
-            ("appB_lbm_beads", "appB_lbm_beads_ci", rb, "bead model (reference variant)"),
+            ("appB_lbm_beads", "appB_lbm_beads_ci", rb, "bead model (reference, window 0.5 T)"),
+            ("appB_lbm_beads_graded", "appB_lbm_beads_graded_ci", rg,
+             "bead model (reference, graded whole history, dt 2.5e-4)"),
             ("appB_lbm", "appB_lbm_ci", rl, "lattice Boltzmann, radius 3 cells"),
             ("appB_lbm_r4", "appB_lbm_resolution_ci", rr, "lattice Boltzmann, radius 4 cells")):
         if not rs:
