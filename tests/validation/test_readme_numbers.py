@@ -14,24 +14,20 @@ tolerance is about our number. Every protocol starts at rest and fits v_n (slope
   Tolerance 3e-3 relative: a third of a unit in the last digit the README prints is 1.6e-3
   (3.12e-2); the run itself is deterministic to round-off, so 3e-3 catches any change of the
   model or the numerics and not the summation order of a kernel.
-* The rise thresholds of the corner-up tetrahedron at rho/rho_f = 15 (Fig. 3b), the protocol of
-  campaigns/paper/fig3b_separation_ci.toml and fig3b_pair_ci.toml: retarded (lab-frame)
-  separation, window history 0.5 T, dt = 1e-3, 12 periods, fit over periods 4-12; U in units of
-  |v_s| of the same numerics at U = 0 (0.030023 at this protocol). A threshold is tested by
+* The rise thresholds of the corner-up tetrahedron at rho/rho_f = 15 (Fig. 3b) that README.md
+  quotes (results.json keys fig3b_graded_up15_written / _pair), the protocol of
+  campaigns/paper/fig3b_graded_up15_{written,pair}_ci.toml (issue 12): the reference model
+  (dynamic Oseen + Basset + added mass, retarded lab-frame separation) with the graded history
+  over the whole run, dt = 2.5e-4, 40 periods, fit over periods 10-40; U in units of |v_s| of
+  the same numerics at U = 0 (0.031390 at this protocol). A threshold is tested by
   bracketing: v_n < 0 at the lower edge of the tolerance and v_n > 0 at the upper edge.
-  Where the numbers come from (measured with this protocol, 2026-12-14, v_n/v_s):
-    as written (force 4k(r - b)): -0.323 at 160, -0.092 at 185, +0.009 at 195, +0.116 at 205,
-      +0.657 at 250: the sign changes at 194. README/REPRODUCTION's "185" is the
-      log-interpolation between the campaign's grid points 160 and 250; the crossing itself is
-      at 194, 5 % above it. Tested: 194 +- 5 % (edges 184.3 and 203.7).
-    pair convention (2k(r - b)): -0.185 at 150, -0.070 at 160, -0.022 at 164, +0.052 at 170,
-      +0.182 at 180: the sign changes at 166 (README: 164, interpolated from the grid 160 /
-      250). Tested: 166 +- 5 % (edges 157.7 and 174.3).
-  The retarded separation costs O(window) per step today (about 30 s per run on a loaded
-  2-core VM, 3 runs per threshold), hence `slow`. Issue 12 will make the retarded history
-  cheap and may move these thresholds slightly: whoever changes the scheme re-measures the
-  crossing at this protocol (``pytest -m slow -s`` prints v_n/v_s at both edges) and updates
-  THRESHOLDS and the docs deliberately.
+  Where the numbers come from (the campaigns above, 2026-12-23): as written (force
+  4k(r - b)) the sign changes between 196 and 201 (197.6 interpolated), with the pair
+  convention (2k(r - b)) between 162 and 166 (165.3). Tested: each +- 3 % (the issue's
+  accuracy: edges 191.7 / 203.5 and 160.3 / 170.3). About 15 s per run once compiled (the
+  first run compiles the graded kernels, about a minute), 3 runs per threshold, hence
+  `slow`. (The reduced window protocol of the earlier README, 0.5 T window, dt = 1e-3,
+  12 periods, crossed at 194 and 166: docs/REPRODUCTION.md, "how each moved".)
 """
 
 from __future__ import annotations
@@ -68,12 +64,12 @@ def test_sedimentation_speed(scenes_dir, name, over, ours, readme):
     assert float(ds.v_n) == pytest.approx(ours, rel=SED_RTOL), readme
 
 
-RISE = {"numerics.dt": 1e-3, "numerics.periods": 12, "numerics.transient_periods": 4,
-        "numerics.history": "window", "numerics.history_window": 0.5,
+RISE = {"numerics.dt": 2.5e-4, "numerics.periods": 40, "numerics.transient_periods": 10,
+        "numerics.history": "graded", "numerics.history_window": 40.0,
         "model.oseen_separation": "retarded", "output.series": []}
 
 # (spring convention, our crossing in U/|v_s|, tolerance): see the module docstring
-THRESHOLDS = [("as-written", 194.0, 0.05), ("pair", 166.0, 0.05)]
+THRESHOLDS = [("as-written", 197.6, 0.03), ("pair", 165.3, 0.03)]
 
 
 @pytest.mark.slow
@@ -83,7 +79,7 @@ def test_rise_threshold_of_the_corner_up_tetrahedron(scenes_dir, convention, thr
     scene = swimhpc.load_scene(scenes_dir / "tetrahedron_up.toml",
                                {**RISE, "model.spring_convention": convention})
     v_s = float(swimhpc.simulate(scene.replace({"shaking.amplitude": 0.0})).v_n)
-    assert v_s == pytest.approx(-0.030023, rel=1e-3)  # the unit of U/v_s at this protocol
+    assert v_s == pytest.approx(-0.031390, rel=1e-3)  # the unit of U/v_s at this protocol
     ratio = {}
     for edge in (1 - tol, 1 + tol):
         ds = swimhpc.simulate(scene.replace({"shaking.amplitude": edge * threshold * -v_s}))
