@@ -218,20 +218,32 @@ def line_figure(path: str | Path, curves: list[dict], xlabel: str, ylabel: str, 
     return path
 
 
+LABELLED_COLUMNS = 8   # phase_figure labels every cell up to this many columns
+
+
 def phase_figure(path: str | Path, x, y, z, xlabel: str, ylabel: str, title: str,
                  logx: bool = False, logy: bool = False, zlabel: str = "v_n / |v_s|",
                  clip: float = 3.0) -> Path:
-    """Colour map of z[y, x] (colours clipped at +-clip, every cell labelled with its value;
-    NaN cells "unstable") with its zero contour (the "outweighs gravity" boundary)."""
+    """Colour map of z[y, x] (colours clipped at +-clip) with its zero contour (the "outweighs
+    gravity" boundary). Up to LABELLED_COLUMNS columns every cell is labelled with its value
+    (NaN cells "unstable"); on finer grids the labels would overlap, so only the NaN cells
+    are marked (x) and the colour bar gives the values."""
     plt = _plt()
     x, y, z = np.asarray(x, float), np.asarray(y, float), np.asarray(z, float)
     fig, ax = plt.subplots(figsize=(5.6, 4.2), constrained_layout=True)
     lim = min(np.nanmax(np.abs(z)), clip) if np.isfinite(z).any() else 1.0
     m = ax.pcolormesh(x, y, z, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="nearest")
+    labelled = len(x) <= LABELLED_COLUMNS
     for j, yv in enumerate(y):
         for i, xv in enumerate(x):
-            txt = "unstable" if not np.isfinite(z[j, i]) else f"{z[j, i]:+.2f}"
-            ax.text(xv, yv, txt, ha="center", va="center", fontsize=6)
+            if labelled:
+                txt = "unstable" if not np.isfinite(z[j, i]) else f"{z[j, i]:+.2f}"
+                ax.text(xv, yv, txt, ha="center", va="center", fontsize=6)
+            elif not np.isfinite(z[j, i]):
+                ax.text(xv, yv, "x", ha="center", va="center", fontsize=8)
+    if not labelled and not np.isfinite(z).all():
+        ax.text(0.01, 0.01, "x: unstable (stopped with a diagnostic)", transform=ax.transAxes,
+                fontsize=7, va="bottom")
     fig.colorbar(m, ax=ax, label=zlabel)
     if np.isfinite(z).sum() >= 4 and np.nanmin(z) < 0 < np.nanmax(z):
         cs = ax.contour(x, y, np.where(np.isfinite(z), z, np.nan), levels=[0.0], colors="k")
