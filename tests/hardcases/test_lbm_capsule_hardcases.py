@@ -40,9 +40,12 @@ def assert_stable_or_named(sc):
     return out
 
 
+@pytest.mark.slow
 def test_large_deformation_at_high_amplitude():
     """A soft capsule (Ca ~ 1 against the oscillation) shaken at the Mach limit: it deforms
-    strongly; the run either stays within the membrane limits or stops naming the check."""
+    strongly; the run either stays within the membrane limits or stops naming the check.
+    `slow`: about 2 minutes (the slowest test of the default suite, 2026-12-23 CI durations);
+    CI's slow phase runs it."""
     sc = scene(shaking__amplitude=0.1, shaking__period=100.0, effects__body_force=True,
                particle__shear_modulus=1e-4, particle__bending_modulus=0.0,
                numerics__periods=3, numerics__check_every=5)
