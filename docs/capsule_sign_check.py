@@ -18,6 +18,7 @@ sign (a/delta ~ 2, where the history force is as large as the steady drag).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -25,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import swimhpc  # noqa: E402
+from swimhpc.physics import shaking  # noqa: E402
 
 CAPSULE = ROOT / "campaigns" / "scenes" / "capsule.toml"
 REDUCED = {"numerics.dx": 2.5e-6, "numerics.tau": 0.57197, "numerics.box_cells": 46,
@@ -47,26 +49,23 @@ SPHERE = {
 }
 
 
-def mm_per_s(ds) -> float:
-    """v_n of a run in mm/s (model velocity unit = length / time of the scene's [units])."""
-    return float(ds["v_n"]) * 7.57e-7 / 4.54e-8 * 1e3
-
-
 def run(label, scene):
+    """(v_n in mm/s, mean Taylor deformation) of one run; the model velocity unit is
+    length / time of the scene's [units]."""
     ds = swimhpc.simulate(scene)
     if ds.attrs["status"] != "ok":
         raise SystemExit(f"{label}: {ds.attrs['status']}: {ds.attrs['diagnostic']}")
     d = float(ds["deformation_mean"]) if "deformation_mean" in ds else float("nan")
-    return mm_per_s(ds), d
+    return float(ds["v_n"]) * scene.units["length"] / scene.units["time"] * 1e3, d
 
 
 def quasi_steady_drift(eps: float, U: float = 0.19, periods: int = 60, n: int = 200_000) -> float:
-    """Mean velocity (m/s) of the twin sphere (SI values of SPHERE) from
+    """Mean velocity (m/s) of the twin sphere (the SI values of SPHERE, U in m/s) from
     (m + m_a) dv/dt = (m_f + m_a) du0/dt - zeta (1 + 0.15 Re^0.687) (v - u0) - (m - m_f) g,
     explicit Euler, slope of y over periods 20..``periods``."""
-    import math
-
-    a, rp, rf, eta, T, g = 10e-6, 2000.0, 1000.0, 1.0e-3, 90e-6, 9.81
+    a, rp = SPHERE["particle"]["bead_radius"], SPHERE["particle"]["density"]
+    rf, eta = SPHERE["fluid"]["density"], SPHERE["fluid"]["viscosity"]
+    T, g = SPHERE["shaking"]["period"], SPHERE["gravity"]["g"]
     vol = 4.0 / 3.0 * math.pi * a ** 3
     m, mf, ma, zeta, w = rp * vol, rf * vol, 0.5 * rf * vol, 6.0 * math.pi * eta * a, 2.0 * math.pi / T
     dt, v, y = periods * T / n, 0.0, 0.0
@@ -74,11 +73,10 @@ def quasi_steady_drift(eps: float, U: float = 0.19, periods: int = 60, n: int = 
     k = 0
     for i in range(n):
         t = i * dt
-        u = U * (math.sin(w * t) + eps * math.cos(2.0 * w * t))
-        du = U * w * (math.cos(w * t) - 2.0 * eps * math.sin(2.0 * w * t))
-        slip = v - u
+        slip = v - shaking.velocity(t, U, w, eps)
         re = rf * abs(slip) * 2.0 * a / eta
-        v += ((mf + ma) * du - zeta * (1.0 + 0.15 * re ** 0.687) * slip - (m - mf) * g) / (m + ma) * dt
+        v += ((mf + ma) * shaking.acceleration(t, U, w, eps)
+              - zeta * (1.0 + 0.15 * re ** 0.687) * slip - (m - mf) * g) / (m + ma) * dt
         y += v * dt
         if t > 20 * T:
             k += 1

@@ -81,6 +81,11 @@ def _num(x):
     return x
 
 
+def _finite(x) -> bool:
+    """A number that is not NaN or infinite (results.json stores NaN as null)."""
+    return x is not None and math.isfinite(x)
+
+
 def rows(name, stage="shaking"):
     d = RUNS / name
     return paper.task_table(d, stage=stage) if (d / "plan.npz").exists() else []
@@ -516,12 +521,13 @@ def main(argv=None):
     old = json.loads(out.read_text()) if out.exists() else {}
     ran = [n for n in REDUCED if (RUNS / n / "plan.npz").exists()]
     R["cost"] = {**old.get("cost", {}), **{n: cost(n) for n in ran}}
-    rates = paper.cost_rates([RUNS / n for n in ran])
-    if not args.refit_costs and "cost_rates" in old:
+    if args.refit_costs or "cost_rates" not in old:
+        rates = paper.cost_rates([RUNS / n for n in ran])
+    else:
         rates = old["cost_rates"]  # fitted to all reduced runs; a partial rerun does not refit
     R["cost_rates"] = rates
     est = {}
-    if math.isfinite(rates.get("r0_s") or math.nan) and math.isfinite(rates.get("r1_s") or math.nan):
+    if _finite(rates.get("r0_s")) and _finite(rates.get("r1_s")):
         for f in sorted(CAMPAIGNS.glob("*.toml")):
             try:
                 est[f.stem] = paper.estimate_campaign_cost(f, rates)
@@ -543,13 +549,13 @@ def main(argv=None):
     # Keys of campaigns whose runs are not here (an earlier machine's runs/) are kept as they
     # were written, so a partial rerun updates its own keys and loses nothing; "_computed"
     # records when each key was last computed from runs.
-    stamp = datetime.date.today().isoformat()
-    computed = {**old.get("_computed", {}), **{k: stamp for k in R if k not in ("paper", "_computed")}}
+    fresh = [k for k in R if k != "paper"]
+    computed = {**old.get("_computed", {}), **dict.fromkeys(fresh, datetime.date.today().isoformat())}
     R = {**old, **R, "_computed": computed}
     out.write_text(json.dumps(_num(R), indent=1, sort_keys=True, default=str) + "\n")
-    print(json.dumps(_num({k: v for k, v in R.items() if not k.startswith("cost") and k in computed
-                           and computed[k] == stamp}), indent=1, default=str))
+    print(json.dumps(_num({k: R[k] for k in fresh if not k.startswith("cost")}), indent=1, default=str))
     print(f"wrote {out}")
+
 
 if __name__ == "__main__":
     main()
