@@ -68,10 +68,13 @@ class Plan:
             return point
         return tuple((a, v) for a, v in point if a not in self.runtime_axes)
 
-    def runtime(self, row: int) -> tuple[tuple[str, str, float], ...]:
+    def runtime(self, row: int, coords: tuple[tuple[str, Any], ...] | None = None
+                ) -> tuple[tuple[str, str, float], ...]:
+        """The run-time axes of ``row`` (``coords``: its :meth:`coords`, if at hand)."""
         if self.stage_of[row] != SHAKING:
             return ()
-        return tuple((a, self.spec.axis(a).derived, v) for a, v in self.coords(row)
+        return tuple((a, self.spec.axis(a).derived, v)
+                     for a, v in (coords if coords is not None else self.coords(row))
                      if a in self.runtime_axes)
 
     def task(self, row: int) -> Task:
@@ -85,9 +88,10 @@ class Plan:
     def payload(self, row: int, v_s: float | None = None) -> dict[str, Any]:
         """What a worker needs to run the task of ``row`` (see :meth:`Task.payload`)."""
         row = int(row)
+        coords = self.coords(row)
         return {"id": self.hex(row), "stage": STAGES[self.stage_of[row]],
-                "coords": dict(self.coords(row)), "scene_json": self.scenes[self.scene[row]].json,
-                "runtime_axes": list(self.runtime(row)), "v_s": v_s}
+                "coords": dict(coords), "scene_json": self.scenes[self.scene[row]].json,
+                "runtime_axes": list(self.runtime(row, coords)), "v_s": v_s}
 
     @cached_property
     def tasks(self) -> tuple[Task, ...]:

@@ -1,12 +1,13 @@
 """The embedded default: run tasks in this process, or in a pool of local worker processes.
 
 Each worker process (:class:`ChildWorker`) runs batches of tasks sent over a pipe, writes
-each result to its own shard and then reports the task (the acknowledgement), so when the
-process dies the master knows the one task that was running (a *strike*: recorded in the
-store as an attempt without a result, counted across runs; retried until the poison limit,
-then recorded ``failed``) and gives the unstarted rest back to the queue; a result the child
-wrote but had no time to report is read back from its shard and counts as done (never run
-twice). A task that runs longer than ``--task-timeout`` has its process killed (a strike as
+each result to its own shard and then reports the task (the acknowledgement; the reports of
+short tasks travel together, :data:`ACK_EVERY_S`). When the process dies, a result the child
+wrote but had not reported yet is read back from its shard and counts as done (never run
+twice); the first task of the batch without a result is the one that was running (a
+*strike*: recorded in the store as an attempt without a result, counted across runs; retried
+until the poison limit, then recorded ``failed``), and the unstarted rest goes back to the
+queue. A task that runs longer than ``--task-timeout`` has its process killed (a strike as
 well). Children ignore stop signals and die with their parent (``PR_SET_PDEATHSIG``): a
 killed campaign leaves no orphan still writing results. On a drain the parent raises the
 child's shared drain flag: a task of a solver that checkpoints saves its state at its next
@@ -39,6 +40,11 @@ DEFAULT_FN = "swimhpc.execution.worker:run_task"
 #: worker holds is predicted to take less than PREFETCH_S (a drain then waits that long at
 #: most for queued work; long tasks travel one at a time)
 PREFETCH, PREFETCH_S = 2, 0.05
+#: a worker reports the tasks it finished together, at most this long after the first of them
+#: (and at the end of each batch): one message and one wake-up of the master per batch of
+#: short tasks instead of one per task (with 2 workers on 2 cores the master's share of the
+#: CPU is taken from the workers); ``--task-timeout`` is kept to within this much
+ACK_EVERY_S = 0.02
 #: a worker makes its shard durable against a node crash at the end of a batch at most this
 #: often (fdatasync costs about a millisecond)
 SYNC_EVERY_S = 0.1
@@ -93,16 +99,22 @@ def _child_main(conn, outdir: str, fn: str, shard_name: str, drain,
                 break
             if batch is None:
                 break
+            done: list[dict[str, Any]] = []
+            first = time.monotonic()
             for payload in batch:
                 if drain.value:  # drained: the rest of the batch goes back unstarted
-                    conn.send({"id": payload["id"], "row": payload.get("row"),
-                               "status": UNSTARTED})
+                    done.append({"id": payload["id"], "row": payload.get("row"),
+                                 "status": UNSTARTED})
                 else:
-                    conn.send(run_one(run, payload, Path(outdir), writer))
+                    done.append(run_one(run, payload, Path(outdir), writer))
+                now = time.monotonic()
+                if now - first >= ACK_EVERY_S and len(done) < len(batch):
+                    conn.send((done, False))
+                    done, first = [], now
             if time.monotonic() - synced > SYNC_EVERY_S:
                 writer.sync()
                 synced = time.monotonic()
-            conn.send(None)  # end of batch
+            conn.send((done, True))  # the last reports and the end of the batch
     finally:
         writer.close()
 
@@ -189,7 +201,9 @@ class ChildWorker:
         """``--task-timeout``: kill the process; :meth:`died` then names the reason."""
         self.killed_for = (f"timed out after {self.policy.task_timeout:g} s "
                            "(--task-timeout): worker process killed")
-        self.killed_task = self.held[0]["id"] if self.held else None
+        stored = self.stored_since_ack(self.held)  # finished, not reported yet
+        running = [p for p in self.held if p["id"] not in stored]
+        self.killed_task = running[0]["id"] if running else None
         self.proc.kill()
         self.proc.join(5)
 
@@ -239,11 +253,12 @@ class ChildWorker:
         timeout). ``drain_check()`` is polled while a task runs: when true, the child is
         asked to drain."""
         self.send(batch)
-        while self.held:
+        end = False
+        while not end:
             try:
                 if not self._wait_message(drain_check):
                     self.kill_overdue()  # what it sent before is still read below, then EOF
-                msg = self.conn.recv()
+                done, end = self.conn.recv()
             except (EOFError, ConnectionResetError, OSError):
                 kind = self.death_kind
                 culprit, rest, why, stored = self.died()
@@ -252,17 +267,11 @@ class ChildWorker:
                     yield ("done", summary)
                 yield ("died", culprit, rest, why, kind)
                 return
-            if msg is None:
-                continue
-            payload = self.acknowledged(msg)
-            self.last_suspended = int(msg["status"] == SUSPENDED)
-            yield ("returned", payload) if msg["status"] in (SUSPENDED, UNSTARTED) else \
-                ("done", msg)
-        try:
-            self.conn.recv()  # the end-of-batch marker
-        except (EOFError, ConnectionResetError, OSError):  # died after its last task
-            self.proc.join(5)
-            self.start()
+            for msg in done:
+                payload = self.acknowledged(msg)
+                self.last_suspended = int(msg["status"] == SUSPENDED)
+                yield ("returned", payload) if msg["status"] in (SUSPENDED, UNSTARTED) else \
+                    ("done", msg)
         self.batches = 0
 
     def _wait_message(self, drain_check) -> bool:
@@ -419,11 +428,10 @@ def _collect(w: ChildWorker, sched: Scheduler, progress: Progress) -> None:
     """Take every message a child has sent (also those sent just before it died)."""
     try:
         while w.conn.poll():
-            msg = w.conn.recv()
-            if msg is None:  # end of batch
-                w.batches -= 1
-                continue
-            give_back_or_finish(sched, w.acknowledged(msg), msg, progress)
+            done, end = w.conn.recv()
+            for msg in done:
+                give_back_or_finish(sched, w.acknowledged(msg), msg, progress)
+            w.batches -= end
     except (EOFError, ConnectionResetError, OSError):
         pass
 

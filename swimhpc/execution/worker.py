@@ -105,8 +105,8 @@ def run_task(payload: dict[str, Any], outdir: Path, writer: sh.ShardWriter
         scene = scene_of(payload)
         # a solver that checkpoints finds its checkpointer here (checkpoint.current()); a
         # drain makes it save and raise Suspended, which passes to run_one (not a result)
-        with checkpoint.task(store.checkpoint_path(outdir, payload["id"]), payload["id"],
-                             lambda: scene.hash) as ckpt:
+        with checkpoint.task(lambda: store.checkpoint_path(outdir, payload["id"]),
+                             payload["id"], lambda: scene.hash) as ckpt:
             outcome, runtime, derived = run_scene(scene)
         status, diagnostic = outcome.status, outcome.diagnostic
         protocol, series = outcome.protocol, outcome.series or None

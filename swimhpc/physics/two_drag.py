@@ -46,20 +46,29 @@ def mean_velocity(zeta1, zeta2, M, M_f, U, omega):
     """Mean velocity v_n of the two-drag model, eq. (vm_ana), overflow-safe.
 
     zeta1 acts on 0 < t < T/2, zeta2 on T/2 < t < T; u0 = U sin(wt). Works elementwise on
-    numpy arrays. Exact for the piecewise-constant model (no gravity, eps = 0).
+    numpy arrays; plain numbers take the same formula with :mod:`math` (a campaign task of
+    this model is a few microseconds of physics, and numpy's overhead on 0-d arrays would
+    be most of it). Exact for the piecewise-constant model (no gravity, eps = 0).
     """
-    zeta1, zeta2, M, M_f, U, omega = np.broadcast_arrays(
-        *(np.asarray(x, dtype=float) for x in (zeta1, zeta2, M, M_f, U, omega)))
-    a1 = zeta1 * np.pi / (omega * M)
-    a2 = zeta2 * np.pi / (omega * M)
+    args = (zeta1, zeta2, M, M_f, U, omega)
+    if all(type(x) in (float, int) for x in args):
+        return _mean_velocity(math, *(float(x) for x in args))
+    out = _mean_velocity(np, *np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                                    for x in args)))
+    return out[()] if out.ndim == 0 else out
+
+
+def _mean_velocity(xp, zeta1, zeta2, M, M_f, U, omega):
+    """Eq. (vm_ana) with the functions of ``xp`` (:mod:`math` or :mod:`numpy`)."""
+    a1 = zeta1 * math.pi / (omega * M)
+    a2 = zeta2 * math.pi / (omega * M)
     # (e^{a2} - e^{a1}) / (e^{a1+a2} - 1) = (E1 - E2) / (1 - E1 E2), E_j = e^{-a_j}
-    factor = (np.expm1(-a1) - np.expm1(-a2)) / (-np.expm1(-(a1 + a2)))
+    factor = (xp.expm1(-a1) - xp.expm1(-a2)) / (-xp.expm1(-(a1 + a2)))
     w2M2 = omega**2 * M**2
     bracket = ((zeta1 + zeta2) * (zeta1 * zeta2 + w2M2)
                + (zeta1 - zeta2) * (w2M2 - zeta1 * zeta2) * factor)
-    out = gamma(zeta1, zeta2, M, M_f, omega) * U * omega**2 * M / (2 * zeta1 * zeta2 * np.pi) \
-        * bracket
-    return out[()] if out.ndim == 0 else out
+    return gamma(zeta1, zeta2, M, M_f, omega) * U * omega**2 * M / (2 * zeta1 * zeta2
+                                                                      * math.pi) * bracket
 
 
 def gravity_velocity(zeta1, zeta2, M, M_f, g):

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -24,14 +25,23 @@ from swimhpc.scene.spec import Scene
 
 
 def masses(scene: Scene) -> dict[str, Any]:
-    """Per-bead masses and displaced masses (bead shapes) or the capsule's mass."""
-    p, rho_f = scene.particle, scene.fluid["density"]
+    """Per-bead masses and displaced masses (bead shapes) or the capsule's mass.
+
+    The arrays are read-only: one result serves every scene with the same particle and
+    fluid density (a campaign worker's tasks differ in the shaking only)."""
+    return dict(_masses(scene.particle, scene.fluid["density"]))
+
+
+@lru_cache(maxsize=64)
+def _masses(p, rho_f: float) -> dict[str, Any]:
     if p["shape"] in BEAD_SHAPES:
         volume = 4.0 / 3.0 * math.pi * p["bead_radius"] ** 3
         m = shapes.bead_densities(p) * volume
-        return {"bead_volume": volume, "bead_mass": m, "bead_fluid_mass": rho_f * volume
-                * np.ones_like(m), "mass": float(m.sum()),
-                "fluid_mass": float(rho_f * volume * len(m))}
+        m_f = rho_f * volume * np.ones_like(m)
+        m.setflags(write=False)
+        m_f.setflags(write=False)
+        return {"bead_volume": volume, "bead_mass": m, "bead_fluid_mass": m_f,
+                "mass": float(m.sum()), "fluid_mass": float(rho_f * volume * len(m))}
     if p["shape"] == "none":
         return {"volume": 0.0, "mass": 0.0, "fluid_mass": 0.0}
     volume = 4.0 / 3.0 * math.pi * p["radius"] ** 3

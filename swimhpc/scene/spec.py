@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
 SECTION_ORDER = ("units", "particle", "fluid", "shaking", "shear", "gravity", "effects", "model",
@@ -20,22 +20,32 @@ SECTION_ORDER = ("units", "particle", "fluid", "shaking", "shear", "gravity", "e
 
 @dataclass(frozen=True)
 class Section(Mapping[str, Any]):
-    """An immutable table of a scene: ``section["key"]`` or ``section.key``."""
+    """An immutable table of a scene: ``section["key"]`` or ``section.key``.
+
+    ``items_`` is the table; a dict of it (built once, not part of equality or the hash)
+    makes a lookup O(1): campaign workers read a few dozen values per task."""
 
     items_: tuple[tuple[str, Any], ...]
+    _index: dict[str, Any] = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_index", dict(self.items_))
 
     @classmethod
     def of(cls, mapping: Mapping[str, Any]) -> "Section":
         return cls(tuple(sorted(mapping.items())))
 
     def __getitem__(self, key: str) -> Any:
-        for k, v in self.items_:
-            if k == key:
-                return v
-        raise KeyError(key)
+        return self._index[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._index
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self._index.get(key, default)
 
     def __getattr__(self, key: str) -> Any:
-        if key.startswith("__") or key == "items_":
+        if key.startswith("__") or key in ("items_", "_index"):
             raise AttributeError(key)
         try:
             return self[key]
@@ -60,23 +70,28 @@ class Scene:
     name: str
     description: str
     sections: tuple[tuple[str, Section], ...]
+    _index: dict[str, Section] = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_index", dict(self.sections))
+        for key, sec in self.sections:  # scene.particle: a plain attribute, not __getattr__
+            if not hasattr(type(self), key):
+                object.__setattr__(self, key, sec)
 
     def section(self, name: str) -> Section:
-        for k, v in self.sections:
-            if k == name:
-                return v
-        raise KeyError(name)
+        return self._index[name]
 
     def __getattr__(self, key: str) -> Section:
-        if key.startswith("__") or key in ("solver", "name", "description", "sections"):
+        if key.startswith("__") or key in ("solver", "name", "description", "sections",
+                                           "_index"):
             raise AttributeError(key)
         try:
-            return self.section(key)
+            return self._index[key]
         except KeyError:
             raise AttributeError(key) from None
 
     def has(self, name: str) -> bool:
-        return any(k == name for k, _ in self.sections)
+        return name in self._index
 
     def get(self, path: str, default: Any = None) -> Any:
         """Value at a dotted key path such as ``"particle.density"`` (``default`` if absent)."""

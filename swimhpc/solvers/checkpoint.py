@@ -115,10 +115,12 @@ def current(scene: str | None = None) -> "Checkpointer | None":
 
 
 @contextlib.contextmanager
-def task(path: Path, tid: str, scene_key: Callable[[], str]) -> Iterator["Checkpointer"]:
-    """Make a task's checkpointer (its file at ``path``) :func:`current` while it runs;
-    ``scene_key()`` (the hash of its resolved scene) is computed only if the solver loads or
-    saves a checkpoint."""
+def task(path: Callable[[], Path] | Path, tid: str, scene_key: Callable[[], str]
+         ) -> Iterator["Checkpointer"]:
+    """Make a task's checkpointer (its file at ``path()``) :func:`current` while it runs;
+    ``path()`` and ``scene_key()`` (the hash of its resolved scene) are computed only if the
+    solver asks for the checkpointer: a task of a solver that never checkpoints (the
+    closed-form two-drag model, microseconds of physics) pays nothing for it."""
     global _CURRENT
     ckpt = Checkpointer(path, tid, scene_key, _EVERY)
     old, _CURRENT = _CURRENT, ckpt
@@ -131,13 +133,24 @@ def task(path: Path, tid: str, scene_key: Callable[[], str]) -> Iterator["Checkp
 class Checkpointer:
     """Saving and loading the checkpoint of one task."""
 
-    def __init__(self, path: Path, tid: str, scene_key: Callable[[], str] | str,
-                 every_s: float | None = None):
-        self.path, self.tid, self.every_s = Path(path), tid, every_s
-        self._scene = scene_key
+    def __init__(self, path: Callable[[], Path] | Path, tid: str,
+                 scene_key: Callable[[], str] | str, every_s: float | None = None):
+        self.tid, self.every_s = tid, every_s
+        self._path, self._scene = path, scene_key
+        #: whether the task looked for its checkpoint or saved one (:meth:`load`,
+        #: :meth:`save`): only then can it have a file to discard (one left by an earlier
+        #: attempt whose task now fails before looking is removed by a later run's clean-up
+        #: of finished tasks)
+        self.consulted = False
         self.last_save = time.monotonic()
         self.saves = 0
         self.resumed_from: int | None = None
+
+    @property
+    def path(self) -> Path:
+        if callable(self._path):
+            self._path = Path(self._path())
+        return self._path
 
     @property
     def scene(self) -> str:
@@ -150,6 +163,7 @@ class Checkpointer:
         """The last checkpoint of this task, or None (none, or rejected: see the module)."""
         import numpy as np
 
+        self.consulted = True
         if not self.path.is_file():
             return None
         try:
@@ -212,6 +226,7 @@ class Checkpointer:
         """Write the checkpoint atomically (see the module docstring)."""
         import numpy as np
 
+        self.consulted = True
         meta = {"format": FORMAT, "task": self.tid, "scene": self.scene, "solver": solver,
                 "code": code(), "step": int(step), "total": None if total is None else int(total),
                 "written": time.time(), "host": socket.gethostname()}
@@ -227,6 +242,8 @@ class Checkpointer:
 
     def discard(self) -> None:
         """The task's result is recorded: its checkpoint is of no more use."""
+        if not self.consulted:
+            return
         with contextlib.suppress(FileNotFoundError):
             self.path.unlink()
 

@@ -162,3 +162,38 @@ def test_bad_limits_exit_2(tmp_path, args, field):
     r = cli("run", str(campaign), *args)
     assert r.returncode == 2 and field in r.stderr, r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def hang_or_store(payload, outdir, writer):
+    """A toy task: stores its result at once, or hangs when ``coords["hang"]``."""
+    from swimhpc.execution.worker import record
+
+    if payload["coords"].get("hang"):
+        time.sleep(60)
+    return record(writer, payload, "ok", {"v_n": 1.0}, 0.0)
+
+
+@pytest.mark.parametrize("ack_every", [0.0, 30.0])
+def test_the_timeout_strikes_the_running_task_when_reports_travel_together(
+        tmp_path, monkeypatch, ack_every):
+    """A batch of two quick tasks and one that hangs, killed for its timeout: the strike
+    goes to the hanging one, also when the quick ones' reports had not left the worker yet
+    (``ACK_EVERY_S`` 30 s: they travel with the end of the batch); their results are read
+    back from the shard as done, and nothing is given back to run again."""
+    from swimhpc.execution import local
+
+    monkeypatch.setattr(local, "ACK_EVERY_S", ack_every)  # the worker is forked after this
+    child = local.ChildWorker(tmp_path, f"{__name__}:hang_or_store",
+                              TaskPolicy(task_timeout=1.0))
+    batch = [{"id": f"{i + 1:016x}", "row": i, "stage": "shaking",
+              "coords": {"hang": i == 2}} for i in range(3)]
+    try:
+        events = list(child.run_batch(batch))
+    finally:
+        child.close()
+    done = [e[1]["id"] for e in events if e[0] == "done"]
+    died = [e for e in events if e[0] == "died"]
+    assert sorted(done) == [batch[0]["id"], batch[1]["id"]], events
+    (_, culprit, rest, why, kind), = died
+    assert culprit is not None and culprit["id"] == batch[2]["id"], events
+    assert rest == [] and kind == "timeout" and "--task-timeout" in why
