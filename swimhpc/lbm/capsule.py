@@ -38,7 +38,7 @@ from swimhpc.lbm import ibm, membrane, units
 from swimhpc.lbm.boxes import add_weighted, clear_box, clear_box3, sum_box
 from swimhpc.lbm import variable_density as vd
 from swimhpc.lbm.forcing import BalancedDrive
-from swimhpc.lbm.interior import mark_nodes, volume_fractions
+from swimhpc.lbm.interior import RayWork, mark_nodes, volume_fractions
 from swimhpc.lbm.stepper import Coupling
 from swimhpc.observables import decimation, fit_window, mean_velocity
 from swimhpc.results import UnstableRun
@@ -130,6 +130,7 @@ class CapsuleCoupling(Coupling):
                               if scene.model["density_field"] == "volume-fraction" else 0)
         self.smoothing = num["density_smoothing"]
         self._work = None
+        self._rays = RayWork()  # scratch of the inside fractions
         self.contrast = p["density"] / scene.fluid["density"] - 1.0
         self.g = units.gravity(scene)
         self.walls = bool(eff["walls"])
@@ -243,7 +244,8 @@ class CapsuleCoupling(Coupling):
             clear_box3(self.phi, *self._mask_box)
         try:
             if self.fraction_rays:
-                volume_fractions(self.x, self.triangles, self.phi, self.fraction_rays)
+                volume_fractions(self.x, self.triangles, self.phi, self.fraction_rays,
+                                 work=self._rays)
             else:
                 mark_nodes(self.x, self.triangles, self.phi, 1.0)
         except ValueError as err:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import prange
 
 from swimhpc.compiled import njit
 
@@ -151,23 +152,25 @@ def mark_nodes(x: np.ndarray, triangles: np.ndarray, out: np.ndarray, value,
     return n
 
 
-@njit
-def fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight):
-    """phi[i, j, k] += weight * (length of the inside part of sub-ray (a, b) of column (i, k)
-    within the cell [j - 1/2, j + 1/2]), for the sub-rays a, b = 0..sub-1 of every column
-    (``cross`` indexed by sub-ray). Returns the total added (the enclosed volume when
-    weight = 1/sub^2), or -1 if a sub-ray has an odd number of crossings."""
-    nx, ny, nz = phi.shape
+@njit(inline="always")
+def _fill_group(cross, count, ci_lo, ci_hi, lo_z, sub, phi, weight, i):
+    """The sub-ray columns ci_lo <= ci < ci_hi (all in lattice column i) of
+    :func:`fill_fractions`; returns (volume added, whether a sub-ray had an odd count)."""
+    ny, nz = phi.shape[1], phi.shape[2]
     total = 0.0
-    for ci in range(cross.shape[0]):
+    for ci in range(ci_lo, ci_hi):
         for ck in range(cross.shape[1]):
             n = count[ci, ck]
             if n == 0:
                 continue
             if n % 2 == 1:
-                return -1.0
-            ys = np.sort(cross[ci, ck, :n])
-            i = ((lo_x + ci) // sub) % nx
+                return total, True
+            if n == 2:  # a convex surface: no sort (no allocation in the parallel loop)
+                a, b = cross[ci, ck, 0], cross[ci, ck, 1]
+                cross[ci, ck, 0], cross[ci, ck, 1] = min(a, b), max(a, b)
+                ys = cross[ci, ck, :2]
+            else:
+                ys = np.sort(cross[ci, ck, :n])
             k = ((lo_z + ck) // sub) % nz
             for p in range(0, n, 2):
                 y_in = ys[p]
@@ -180,21 +183,72 @@ def fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight):
                     if hi > lo:
                         phi[i, j % ny, k] += weight * (hi - lo)
                         total += weight * (hi - lo)
-    return total
+    return total, False
+
+
+@njit(parallel=True)
+def fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight):
+    """phi[i, j, k] += weight * (length of the inside part of sub-ray (a, b) of column (i, k)
+    within the cell [j - 1/2, j + 1/2]), for the sub-rays a, b = 0..sub-1 of every column
+    (``cross`` indexed by sub-ray). Returns the total added (the enclosed volume when
+    weight = 1/sub^2), or -1 if a sub-ray has an odd number of crossings.
+
+    Parallel over the lattice columns i: the sub-rays of one column i are one work item (no
+    two items write the same node, so phi is the same for any number of threads, bit for
+    bit; only the returned total's summation order depends on it). A surface wider than the
+    grid in x (two items on the same i) runs serially."""
+    nx = phi.shape[0]
+    ncx = cross.shape[0]
+    g0 = lo_x // sub                      # floor division: lattice column of sub-ray 0
+    groups = (lo_x + ncx - 1) // sub - g0 + 1 if ncx > 0 else 0
+    total = 0.0
+    odd = 0
+    if groups <= nx:
+        for g in prange(groups):
+            part, bad = _fill_group(cross, count, max(0, (g0 + g) * sub - lo_x),
+                                    min(ncx, (g0 + g + 1) * sub - lo_x), lo_z, sub, phi,
+                                    weight, (g0 + g) % nx)
+            total += part
+            odd += int(bad)
+    else:
+        for g in range(groups):
+            part, bad = _fill_group(cross, count, max(0, (g0 + g) * sub - lo_x),
+                                    min(ncx, (g0 + g + 1) * sub - lo_x), lo_z, sub, phi,
+                                    weight, (g0 + g) % nx)
+            total += part
+            odd += int(bad)
+    return -1.0 if odd else total
+
+
+class RayWork:
+    """Scratch buffers of :func:`volume_fractions`, kept between calls (the crossings of a
+    capsule of radius 13 cells with 4 x 4 rays per column are 5 MB: allocated anew each step,
+    their first touch alone cost about a millisecond)."""
+
+    def __init__(self) -> None:
+        self.cross = np.empty((0, 0, 0))
+        self.count = np.zeros((0, 0), dtype=np.int64)
+
+    def get(self, ncx: int, ncz: int, cap: int) -> tuple[np.ndarray, np.ndarray]:
+        c = self.cross
+        if c.shape[0] < ncx or c.shape[1] < ncz or c.shape[2] != cap:
+            self.cross = np.empty((ncx + 8, ncz + 8, cap))
+            self.count = np.zeros((ncx + 8, ncz + 8), dtype=np.int64)
+        return self.cross[:ncx, :ncz], self.count[:ncx, :ncz]
 
 
 def volume_fractions(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray, sub: int,
-                     weight: float = 1.0, max_crossings: int = MAX_CROSSINGS) -> float:
+                     weight: float = 1.0, max_crossings: int = MAX_CROSSINGS,
+                     work: RayWork | None = None) -> float:
     """Add ``weight`` times the fraction of each lattice cell (the unit cube around its node)
     that lies inside the closed surface ``x`` to ``phi``, measured along ``sub`` x ``sub``
     rays per column (along y the inside length is exact, so phi changes continuously as the
-    surface moves along y). Returns the volume added / weight."""
+    surface moves along y). Returns the volume added / weight. ``work``: buffers to reuse."""
     xs = x.copy()
     xs[:, 0] = sub * (x[:, 0] + 0.5) - 0.5       # sub-ray (i, a) at integer i*sub + a
     xs[:, 2] = sub * (x[:, 2] + 0.5) - 0.5
     lo_x, ncx, lo_z, ncz = column_box(xs)
-    cross = np.empty((ncx, ncz, max_crossings))
-    count = np.zeros((ncx, ncz), dtype=np.int64)
+    cross, count = (work or RayWork()).get(ncx, ncz, max_crossings)
     if not crossings(xs, triangles, lo_x, lo_z, cross, count):
         raise ValueError(f"a sub-ray crosses the membrane more than {max_crossings} times")
     total = fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight / sub ** 2)

@@ -193,23 +193,29 @@ def set_equilibrium(f: np.ndarray, phi: np.ndarray, contrast: float, u) -> None:
         f[q][where] = W[q] * rho * poly[q]
 
 
-@njit
+@njit(parallel=True)
 def mark_halo(mask, phi, x0, x1, y0, y1, z0, z1):
     """Within the box [x0, x1) x [y0, y1) x [z0, z1) (indices wrap): flag CORE where phi = 1
     at the node and its 18 lattice neighbours, INSIDE where phi > 0 otherwise, HALO where
     phi = 0 but a lattice neighbour has phi > 0, OUTSIDE elsewhere. The box must reach one
-    node beyond the nodes with phi > 0."""
+    node beyond the nodes with phi > 0. Parallel over x planes: a flag depends on phi alone,
+    so even a box wider than the grid (two planes on one node) writes the same value."""
     nx, ny, nz = mask.shape
-    for a in range(x0, x1):
+    for a in prange(x0, x1):
+        x = a % nx
+        xs = ((x - 1) % nx, x, (x + 1) % nx)  # the neighbours' indices, wrapped once
         for b in range(y0, y1):
+            y = b % ny
+            ys = ((y - 1) % ny, y, (y + 1) % ny)
             for c in range(z0, z1):
-                x, y, z = a % nx, b % ny, c % nz
+                z = c % nz
+                zs = ((z - 1) % nz, z, (z + 1) % nz)
                 if phi[x, y, z] > 0.0:
                     mask[x, y, z] = INSIDE
                     if phi[x, y, z] == 1.0:
                         core = True
                         for q in range(1, 19):
-                            if phi[(x + CX[q]) % nx, (y + CY[q]) % ny, (z + CZ[q]) % nz] != 1.0:
+                            if phi[xs[CX[q] + 1], ys[CY[q] + 1], zs[CZ[q] + 1]] != 1.0:
                                 core = False
                                 break
                         if core:
@@ -217,7 +223,7 @@ def mark_halo(mask, phi, x0, x1, y0, y1, z0, z1):
                     continue
                 mask[x, y, z] = OUTSIDE
                 for q in range(1, 19):
-                    if phi[(x + CX[q]) % nx, (y + CY[q]) % ny, (z + CZ[q]) % nz] > 0.0:
+                    if phi[xs[CX[q] + 1], ys[CY[q] + 1], zs[CZ[q] + 1]] > 0.0:
                         mask[x, y, z] = HALO
                         break
 

@@ -107,6 +107,34 @@ def test_volume_fractions():
     assert np.abs(moved - phi).max() < 2e-3
 
 
+def test_volume_fractions_are_the_same_on_any_number_of_threads_and_across_x():
+    """The parallel fill (one work item per lattice column x) gives phi bit for bit on 1 and
+    2 threads, reusing its buffers (RayWork) changes nothing, and a surface across the
+    periodic x boundary gives the rolled phi (to round-off of the shifted coordinates)."""
+    import numba
+
+    from swimhpc.lbm.interior import RayWork
+
+    mesh = icosphere.icosphere(3, radius=4.0)
+    x = mesh.vertices + np.array([6.3, 6.7, 6.1])
+    out = {}
+    work = RayWork()
+    before = numba.get_num_threads()
+    try:
+        for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(threads)
+            for w in (None, work, work):
+                phi = np.zeros((14, 14, 14))
+                volume_fractions(x, mesh.triangles, phi, 4, work=w)
+                out.setdefault("phi", phi)
+                assert np.array_equal(phi, out["phi"]), (threads, w)
+    finally:
+        numba.set_num_threads(before)
+    across = np.zeros((14, 14, 14))
+    volume_fractions(x - [6.0, 0.0, 0.0], mesh.triangles, across, 4, work=work)
+    np.testing.assert_allclose(across, np.roll(out["phi"], -6, axis=0), atol=1e-12)
+
+
 def test_open_surface_refused():
     mesh = icosphere.icosphere(2, radius=4.0)
     x = mesh.vertices + 6.3
