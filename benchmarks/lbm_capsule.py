@@ -5,6 +5,11 @@ redone at the flagged nodes around the capsule, against the fluid's fused MRT st
 measured in the same run on the same grid.
 
     .venv/bin/python benchmarks/lbm_capsule.py [--cells 151] [--subdivisions 3] [--repeat 5]
+                                               [--interior]
+
+``--interior`` also prints each kernel of the interior tracking (``Capsule._update_interior``)
+on its own: the ray crossings, the inside fractions, the smoothing, the halo flags, the
+flagged-node list, the sum and the clearing of phi.
 
 The default is the paper's set-up: a 151^3 box with walls in x and z and a capsule of radius
 13.2 cells with 642 nodes (the paper's units). Times are medians of ``--repeat`` runs; the
@@ -53,6 +58,8 @@ def main() -> None:
     ap.add_argument("--cells", type=int, default=151)
     ap.add_argument("--subdivisions", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--interior", action="store_true",
+                    help="also time each kernel of the interior tracking")
     args = ap.parse_args()
     scene = swimhpc.load_scene(ROOT / "campaigns" / "scenes" / "capsule.toml", {
         "numerics.box_cells": args.cells, "particle.mesh_subdivisions": args.subdivisions})
@@ -113,6 +120,50 @@ def main() -> None:
           f"(notes: 1.4-2.1 us)")
     print(f"target: all capsule work <= 15 % of a fluid step at {n_nodes} nodes: "
           f"{'met' if total <= 0.15 * t_mrt else 'NOT met'} ({100 * total / t_mrt:.1f} %)")
+    if args.interior:
+        interior_parts(c, rep)
+
+
+def interior_parts(c, rep: int) -> None:
+    """Each kernel of ``Capsule._update_interior`` on the capsule's current state."""
+    import numpy as np
+
+    from swimhpc.lbm import interior as it
+
+    sub = c.fraction_rays or 1
+    box, inner = cap.box_of(c.x, 1 + c.smoothing), cap.box_of(c.x, c.smoothing)
+    xs = c.x.copy()
+    xs[:, 0] = sub * (c.x[:, 0] + 0.5) - 0.5
+    xs[:, 2] = sub * (c.x[:, 2] + 0.5) - 0.5
+    lo_x, ncx, lo_z, ncz = it.column_box(xs)
+    cross, count = it.RayWork().get(ncx, ncz, it.MAX_CROSSINGS)
+    it.crossings(xs, c.triangles, lo_x, lo_z, cross, count)
+    phi = np.zeros_like(c.phi)
+
+    def fractions():
+        boxes.clear_box3(phi, *box)
+        it.fill_fractions(cross, count, lo_x, lo_z, sub, phi, 1.0 / sub ** 2)
+
+    c._update_interior()
+    parts = {
+        "whole interior update": c._update_interior,
+        f"ray crossings ({sub} x {sub} rays per column)": lambda: it.crossings(
+            xs, c.triangles, lo_x, lo_z, cross, count),
+        "inside fractions (with clearing the box)": fractions,
+        "clearing the box of phi": lambda: boxes.clear_box3(phi, *box),
+        f"smoothing ({c.smoothing} passes)": lambda: vd.smooth(phi, *inner, c.smoothing,
+                                                              c._work),
+        "halo flags": lambda: vd.mark_halo(c.mask, c.phi, *box),
+        "sum of phi": lambda: boxes.sum_box(c.phi, *box),
+        "flagged-node list": lambda: vd.flagged_nodes(c.mask, *box, c._nodes),
+    }
+    print()
+    print(f"interior tracking, box {box}:")
+    print()
+    print("| kernel | us per step |")
+    print("|---|---|")
+    for name, fn in parts.items():
+        print(f"| {name} | {median_time(fn, rep, 5) * 1e6:.1f} |")
 
 
 if __name__ == "__main__":
