@@ -50,6 +50,8 @@ REDUCED = [
     # 40 periods (each file brackets one rise threshold)
     *GRADED_FIG3B, "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
+    "fig5_k15000_graded_ci", "fig5_k30000_graded_ci", "fig5_k60000_graded_ci",
+    "fig10b_k8000_graded_ci", "fig10b_k2000_graded_ci",
     # appendix B, Fig. B1: the bead curve, then the lattice Boltzmann ones (~1 and ~2 core-hours)
     "appB_lbm_beads_ci", "appB_lbm_beads_graded_ci", "appB_lbm_ci", "appB_lbm_resolution_ci",
 ]
@@ -108,6 +110,16 @@ def main(argv=None):
         run_campaigns(args.only or REDUCED, args.workers)
     FIG.mkdir(parents=True, exist_ok=True)
     R: dict = {"paper": PAPER}
+    stored = json.loads((FIG / "results.json").read_text()) if (FIG / "results.json").exists() else {}
+
+    def known(key):
+        """Key ``key`` as computed in this call, else as stored in results.json (a campaign
+        whose runs are on another machine): the graded blocks below normalise by the graded v_s."""
+        return R.get(key) or stored.get(key) or {}
+
+    def not_ok(rs, axis):
+        """The ``axis`` values of the tasks that did not end ok, with their status."""
+        return {f"{r[axis]:g}": r.get("status") for r in sorted(rs, key=lambda r: r[axis]) if r.get("status") != "ok"}
 
     # ---- sedimentation ---------------------------------------------------------------
     sed = rows("sedimentation_ci")
@@ -326,6 +338,27 @@ def main(argv=None):
         paper.line_figure(FIG / "fig5.png", curves, "T / tau_k", "v_n / v_s",
                           "Fig. 5: tetrahedron up, U = 10 (current separation unless marked)",
                           vlines=[(2, "paper min"), (3, "paper max")])
+    # graded whole-history reference model (issue 12), v_n/v_s with the 40-period v_s of the same
+    # numerics (fig3b_graded_up15_written, k = 15000; as for fig4d_U10_graded)
+    curves = []
+    vsg = known("fig3b_graded_up15_written").get("v_s_40periods", vs15)
+    for k in (15000, 30000, 60000):
+        name = f"fig5_k{k}_graded_ci"
+        rs = rows(name)
+        if not rs:
+            continue
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vsg
+        ex = paper.extrema(x, y, log=False)
+        R[f"fig5_k{k}_graded"] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
+                                  "v_s": vsg, "v_n_over_v_s": dict(zip(map(str, x), y.tolist())),
+                                  "not_ok": not_ok(rs, "T_over_tau_k")}
+        R[f"cost_{name}"] = cost(name)
+        curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})
+    if curves:
+        paper.line_figure(FIG / "fig5_graded.png", curves, "T / tau_k", "v_n / v_s",
+                          "Fig. 5: tetrahedron up, U = 10, graded whole history, dt 2.5e-4",
+                          vlines=[(2, "paper min"), (3, "paper max")])
 
     # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
     vs_ring = R.get("sed_ring_dynamic-oseen", {}).get("v_s", PAPER["v_s_ring"])
@@ -426,6 +459,27 @@ def main(argv=None):
     if curves:
         paper.line_figure(FIG / "fig10b.png", curves, "T / tau_k", "v_n / v_s (ring)",
                           "Fig. 10b: ring, U = 20, eps = 0.8", logx=True, vlines=[(5, "paper max")])
+    # graded whole-history reference model (issue 12), v_n/v_s with the ring's graded v_s (the
+    # sedimentation stage of fig9_graded_ci: same numerics, k = 2000)
+    curves = []
+    vsg = known("fig9_graded").get("v_s_40periods", vs_ring)
+    for k in (2000, 8000):
+        name = f"fig10b_k{k}_graded_ci"
+        rs = rows(name)
+        if not rs:
+            continue
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        ex = paper.extrema(x, y, log=True)
+        R[f"fig10b_k{k}_graded"] = {"sign_changes": paper.sign_changes(x, y, log=True), "extrema": ex,
+                                    "v_s": vsg, "v_n": dict(zip(map(str, x), y.tolist())),
+                                    "v_n_over_v_s": dict(zip(map(str, x), (y / vsg).tolist())),
+                                    "not_ok": not_ok(rs, "T_over_tau_k")}
+        R[f"cost_{name}"] = cost(name)
+        curves.append({"x": x, "y": y / vsg, "label": f"k = {k}", "marks": ex["max"]})
+    if curves:
+        paper.line_figure(FIG / "fig10b_graded.png", curves, "T / tau_k", "v_n / v_s (ring)",
+                          "Fig. 10b: ring, U = 20, eps = 0.8, graded whole history, dt 2.5e-4",
+                          logx=True, vlines=[(5, "paper max")])
 
     # ---- appendix B ---------------------------------------------------------------------
     rs = rows("appB_ci")
