@@ -195,28 +195,20 @@ def fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight):
 
     Parallel over the lattice columns i: the sub-rays of one column i are one work item (no
     two items write the same node, so phi is the same for any number of threads, bit for
-    bit; only the returned total's summation order depends on it). A surface wider than the
-    grid in x (two items on the same i) runs serially."""
+    bit; only the returned total's summation order depends on it). The caller makes sure
+    that the surface spans at most the grid in x (:func:`volume_fractions`)."""
     nx = phi.shape[0]
     ncx = cross.shape[0]
     g0 = lo_x // sub                      # floor division: lattice column of sub-ray 0
     groups = (lo_x + ncx - 1) // sub - g0 + 1 if ncx > 0 else 0
     total = 0.0
     odd = 0
-    if groups <= nx:
-        for g in prange(groups):
-            part, bad = _fill_group(cross, count, max(0, (g0 + g) * sub - lo_x),
-                                    min(ncx, (g0 + g + 1) * sub - lo_x), lo_z, sub, phi,
-                                    weight, (g0 + g) % nx)
-            total += part
-            odd += int(bad)
-    else:
-        for g in range(groups):
-            part, bad = _fill_group(cross, count, max(0, (g0 + g) * sub - lo_x),
-                                    min(ncx, (g0 + g + 1) * sub - lo_x), lo_z, sub, phi,
-                                    weight, (g0 + g) % nx)
-            total += part
-            odd += int(bad)
+    for g in prange(groups):
+        part, bad = _fill_group(cross, count, max(0, (g0 + g) * sub - lo_x),
+                                min(ncx, (g0 + g + 1) * sub - lo_x), lo_z, sub, phi, weight,
+                                (g0 + g) % nx)
+        total += part
+        odd += int(bad)
     return -1.0 if odd else total
 
 
@@ -248,6 +240,8 @@ def volume_fractions(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray, sub:
     xs[:, 0] = sub * (x[:, 0] + 0.5) - 0.5       # sub-ray (i, a) at integer i*sub + a
     xs[:, 2] = sub * (x[:, 2] + 0.5) - 0.5
     lo_x, ncx, lo_z, ncz = column_box(xs)
+    if ncx and (lo_x + ncx - 1) // sub - lo_x // sub + 1 > phi.shape[0]:
+        raise ValueError(f"the surface spans more than the grid's {phi.shape[0]} columns in x")
     cross, count = (work or RayWork()).get(ncx, ncz, max_crossings)
     if not crossings(xs, triangles, lo_x, lo_z, cross, count):
         raise ValueError(f"a sub-ray crosses the membrane more than {max_crossings} times")

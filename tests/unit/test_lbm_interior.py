@@ -135,6 +135,14 @@ def test_volume_fractions_are_the_same_on_any_number_of_threads_and_across_x():
     np.testing.assert_allclose(across, np.roll(out["phi"], -6, axis=0), atol=1e-12)
 
 
+def test_a_surface_wider_than_the_grid_is_refused():
+    """Two columns of the surface on one node of a periodic grid would be filled by two
+    parallel work items at once: refused with the reason instead."""
+    mesh = icosphere.icosphere(2, radius=4.0)
+    with pytest.raises(ValueError, match="spans more than the grid"):
+        volume_fractions(mesh.vertices + 3.0, mesh.triangles, np.zeros((6, 14, 14)), 4)
+
+
 def test_open_surface_refused():
     mesh = icosphere.icosphere(2, radius=4.0)
     x = mesh.vertices + 6.3
