@@ -59,9 +59,32 @@ def table(campaign: Path) -> list[float]:
             str(p.status.item()) if "status" in p else "",
             f"{float(p.runtime):.0f}" if "runtime" in p else ""]
         print("| " + " | ".join(row) + " |")
+    if "dx" in cube.dims and cube.sizes["dx"] >= 2 and "v_s" in cube:
+        resolution_fit(campaign, cube)
     runtimes = costs(campaign, cube_path.parent)
     print()
     return runtimes
+
+
+def resolution_fit(campaign: Path, cube) -> None:
+    """A resolution study (a ``dx`` axis): the capsule radius in cells R = radius / dx, the
+    least-squares fit v_s(R) = a - b / R (first-order convergence of the bounce-back-free
+    immersed boundary's effective radius) and its value at the paper's R = 13.2, and the
+    spread of v_n/|v_s| over R."""
+    from swimhpc.campaign.spec import load_campaign
+
+    raw = load_campaign(campaign).scene
+    radius = raw["particle"]["radius"] / raw["units"]["length"]  # model units, as dx
+    dx = np.asarray(cube.dx.values, dtype=float)
+    R = radius / dx
+    v_s = np.abs(1e3 * si(cube.v_s))
+    a, b = np.linalg.lstsq(np.vstack([np.ones_like(R), -1.0 / R]).T, v_s, rcond=None)[0]
+    worst = np.max(np.abs((a - b / R) / v_s - 1.0))
+    ratio = np.asarray(cube.v_n_over_v_s.values, dtype=float)
+    print(f"\nresolution: R = {', '.join(f'{r:.3g}' for r in R)} cells; |v_s| = {a:.4g} - "
+          f"{b:.4g} / R mm/s (least squares, worst residual {100 * worst:.2g} %): "
+          f"{a - b / 13.2:.4g} mm/s at R = 13.2, {a:.4g} in the limit; v_n/|v_s| from "
+          f"{ratio.min():.4g} to {ratio.max():.4g} (spread {100 * np.ptp(ratio) / np.abs(ratio).mean():.2g} %)")
 
 
 def costs(campaign: Path, outdir: Path) -> list[float]:
