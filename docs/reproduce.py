@@ -321,19 +321,29 @@ def main(argv=None):
                           logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
 
     # ---- Fig. 5 -------------------------------------------------------------------------
+    def t_sweep(name, key, vs, **extra):
+        """v_n/v_s of a T/tau_k sweep into R[key] (extrema, sign changes, values) and its
+        cost; returns (x, y, extrema), or None when the campaign has not run here."""
+        rs = rows(name)
+        if not rs:
+            return None
+        x, y = paper.series_of(rs, "T_over_tau_k")
+        y = y / vs
+        ex = paper.extrema(x, y, log=False)
+        R[key] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
+                  **extra, "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+        if extra:
+            R[key]["not_ok"] = not_ok(rs, "T_over_tau_k")
+        R[f"cost_{name}"] = cost(name)
+        return x, y, ex
+
     curves = []
     for k in (15000, 30000, 60000, "30000_retarded"):
-        rs = rows(f"fig5_k{k}_ci")
-        if not rs:
-            continue
-        x, y = paper.series_of(rs, "T_over_tau_k")
-        y = y / vs15
-        ex = paper.extrema(x, y, log=False)
-        R[f"fig5_k{k}"] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
-                           "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
-        curves.append({"x": x, "y": y, "label": f"k = {k}".replace("_retarded", " (reference, retarded)"),
-                       "marks": ex["min"] + ex["max"]})
-        R[f"cost_fig5_k{k}_ci"] = cost(f"fig5_k{k}_ci")
+        got = t_sweep(f"fig5_k{k}_ci", f"fig5_k{k}", vs15)
+        if got:
+            x, y, ex = got
+            curves.append({"x": x, "y": y, "label": f"k = {k}".replace("_retarded", " (reference, retarded)"),
+                           "marks": ex["min"] + ex["max"]})
     if curves:
         paper.line_figure(FIG / "fig5.png", curves, "T / tau_k", "v_n / v_s",
                           "Fig. 5: tetrahedron up, U = 10 (current separation unless marked)",
@@ -343,18 +353,10 @@ def main(argv=None):
     curves = []
     vsg = known("fig3b_graded_up15_written").get("v_s_40periods", vs15)
     for k in (15000, 30000, 60000):
-        name = f"fig5_k{k}_graded_ci"
-        rs = rows(name)
-        if not rs:
-            continue
-        x, y = paper.series_of(rs, "T_over_tau_k")
-        y = y / vsg
-        ex = paper.extrema(x, y, log=False)
-        R[f"fig5_k{k}_graded"] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
-                                  "v_s": vsg, "v_n_over_v_s": dict(zip(map(str, x), y.tolist())),
-                                  "not_ok": not_ok(rs, "T_over_tau_k")}
-        R[f"cost_{name}"] = cost(name)
-        curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})
+        got = t_sweep(f"fig5_k{k}_graded_ci", f"fig5_k{k}_graded", vsg, v_s=vsg)
+        if got:
+            x, y, ex = got
+            curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})
     if curves:
         paper.line_figure(FIG / "fig5_graded.png", curves, "T / tau_k", "v_n / v_s",
                           "Fig. 5: tetrahedron up, U = 10, graded whole history, dt 2.5e-4",
@@ -483,8 +485,6 @@ def main(argv=None):
 
     # ---- appendix B ---------------------------------------------------------------------
     rs = rows("appB_ci")
-    sedB = {(r["alpha"], r["rho_over_rho_f"]): r["v_n"] for r in rows("appB_ci", "sedimentation")
-            if "alpha" in r}
     if rs:
         c1, c2 = [], []
         for rho in sorted({r["rho_over_rho_f"] for r in rs}):
