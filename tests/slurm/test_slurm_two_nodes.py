@@ -209,13 +209,27 @@ def test_single_job_mpi_across_two_nodes(two_nodes, shared, reference, launcher)
     assert_same_cube(Path(cube), reference)
 
 
+def died_in_mpi_init(logs: str) -> bool:
+    """The logs show a step that died in MPI start-up through Slurm's pmi2 plugin (its error,
+    then the start-up watchdog's traceback through comm_world or UCX's address assertion)."""
+    return (("mpi/pmi2:" in logs or "UCP_OBJECT_VERSION" in logs)
+            and ("comm_world" in logs or "Assertion" in logs))
+
+
 def test_array_on_two_nodes(two_nodes, shared, reference):
     """The deps job, then the array (3 shards folded on 2 array jobs of 2 nodes each), then the
     merge job: the cube equals the local run's."""
     campaign = copy_quickstart(shared / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    jobs = submit(two_node_profile(shared, max_array_size="2"), campaign, "array")
+    prof = two_node_profile(shared, max_array_size="2")
+    jobs = submit(prof, campaign, "array")
     assert set(jobs) == {"deps", "array", "merge"}, jobs
+    states = wait_jobs(list(jobs.values()), outdir, 500)
+    if states[jobs["merge"]] != "COMPLETED" and died_in_mpi_init(logs_of(outdir)):
+        # Slurm's pmi2 limit on a loaded machine (docs/slurm.md "Known problems"; seen in the
+        # CI rehearsal of 2026-12-23 at a load of 3): the step died in MPI_Init and dispatched
+        # nothing, the merge was dropped; the documented recovery is to submit again, once
+        jobs = submit(prof, campaign, "array")
     finish(jobs, campaign, outdir, reference, 500)
     for i in (0, 1):
         assert job_field(f"{jobs['array']}_{i}", "ExitCode") == "0:0"
