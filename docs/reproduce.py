@@ -321,9 +321,10 @@ def main(argv=None):
                           logx=True, vlines=[(5.7, "paper 5.7"), (27, "paper 27")])
 
     # ---- Fig. 5 -------------------------------------------------------------------------
-    def t_sweep(name, key, vs, **extra):
-        """v_n/v_s of a T/tau_k sweep into R[key] (extrema, sign changes, values) and its
-        cost; returns (x, y, extrema), or None when the campaign has not run here."""
+    def t_sweep(name, key, vs, graded=False):
+        """v_n/v_s of a T/tau_k sweep into R[key] (extrema, sign changes, values; a graded
+        campaign also its v_s and the points not ok) and its cost; returns (x, y, extrema),
+        or None when the campaign has not run here."""
         rs = rows(name)
         if not rs:
             return None
@@ -331,9 +332,9 @@ def main(argv=None):
         y = y / vs
         ex = paper.extrema(x, y, log=False)
         R[key] = {"extrema": ex, "sign_changes": paper.sign_changes(x, y, log=False),
-                  **extra, "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
-        if extra:
-            R[key]["not_ok"] = not_ok(rs, "T_over_tau_k")
+                  "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
+        if graded:
+            R[key].update(v_s=vs, not_ok=not_ok(rs, "T_over_tau_k"))
         R[f"cost_{name}"] = cost(name)
         return x, y, ex
 
@@ -353,7 +354,7 @@ def main(argv=None):
     curves = []
     vsg = known("fig3b_graded_up15_written").get("v_s_40periods", vs15)
     for k in (15000, 30000, 60000):
-        got = t_sweep(f"fig5_k{k}_graded_ci", f"fig5_k{k}_graded", vsg, v_s=vsg)
+        got = t_sweep(f"fig5_k{k}_graded_ci", f"fig5_k{k}_graded", vsg, graded=True)
         if got:
             x, y, ex = got
             curves.append({"x": x, "y": y, "label": f"k = {k}", "marks": ex["min"] + ex["max"]})

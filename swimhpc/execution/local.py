@@ -101,14 +101,15 @@ def _child_main(conn, outdir: str, fn: str, shard_name: str, drain,
                 break
             done: list[dict[str, Any]] = []
             first = time.monotonic()
-            for payload in batch:
+            last = len(batch) - 1
+            for k, payload in enumerate(batch):
                 if drain.value:  # drained: the rest of the batch goes back unstarted
                     done.append({"id": payload["id"], "row": payload.get("row"),
                                  "status": UNSTARTED})
                 else:
                     done.append(run_one(run, payload, Path(outdir), writer))
                 now = time.monotonic()
-                if now - first >= ACK_EVERY_S and len(done) < len(batch):
+                if k < last and now - first >= ACK_EVERY_S:  # the last go with the end
                     conn.send((done, False))
                     done, first = [], now
             if time.monotonic() - synced > SYNC_EVERY_S:

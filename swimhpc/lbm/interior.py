@@ -152,6 +152,14 @@ def mark_nodes(x: np.ndarray, triangles: np.ndarray, out: np.ndarray, value,
     return n
 
 
+@njit
+def lattice_columns(lo_x, ncx, sub):
+    """(first lattice column, number of lattice columns) that the ``ncx`` sub-ray columns
+    from ``lo_x`` fall in, ``sub`` sub-rays per lattice column (floor division)."""
+    g0 = lo_x // sub
+    return g0, ((lo_x + ncx - 1) // sub - g0 + 1 if ncx > 0 else 0)
+
+
 @njit(inline="always")
 def _fill_group(cross, count, ci_lo, ci_hi, lo_z, sub, phi, weight, i):
     """The sub-ray columns ci_lo <= ci < ci_hi (all in lattice column i) of
@@ -199,8 +207,7 @@ def fill_fractions(cross, count, lo_x, lo_z, sub, phi, weight):
     that the surface spans at most the grid in x (:func:`volume_fractions`)."""
     nx = phi.shape[0]
     ncx = cross.shape[0]
-    g0 = lo_x // sub                      # floor division: lattice column of sub-ray 0
-    groups = (lo_x + ncx - 1) // sub - g0 + 1 if ncx > 0 else 0
+    g0, groups = lattice_columns(lo_x, ncx, sub)
     total = 0.0
     odd = 0
     for g in prange(groups):
@@ -240,7 +247,7 @@ def volume_fractions(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray, sub:
     xs[:, 0] = sub * (x[:, 0] + 0.5) - 0.5       # sub-ray (i, a) at integer i*sub + a
     xs[:, 2] = sub * (x[:, 2] + 0.5) - 0.5
     lo_x, ncx, lo_z, ncz = column_box(xs)
-    if ncx and (lo_x + ncx - 1) // sub - lo_x // sub + 1 > phi.shape[0]:
+    if lattice_columns(lo_x, ncx, sub)[1] > phi.shape[0]:
         raise ValueError(f"the surface spans more than the grid's {phi.shape[0]} columns in x")
     cross, count = (work or RayWork()).get(ncx, ncz, max_crossings)
     if not crossings(xs, triangles, lo_x, lo_z, cross, count):

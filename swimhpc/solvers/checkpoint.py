@@ -119,7 +119,7 @@ def task(path: Callable[[], Path] | Path, tid: str, scene_key: Callable[[], str]
          ) -> Iterator["Checkpointer"]:
     """Make a task's checkpointer (its file at ``path()``) :func:`current` while it runs;
     ``path()`` and ``scene_key()`` (the hash of its resolved scene) are computed only if the
-    solver asks for the checkpointer: a task of a solver that never checkpoints (the
+    task loads or saves a checkpoint: a task of a solver that never checkpoints (the
     closed-form two-drag model, microseconds of physics) pays nothing for it."""
     global _CURRENT
     ckpt = Checkpointer(path, tid, scene_key, _EVERY)

@@ -98,10 +98,14 @@ def job_field(job: str, name: str) -> str:
     return m.group(1) if m else ""
 
 
-def logs_of(outdir: Path) -> str:
+def logs_of(outdir: Path, jobs=None) -> str:
+    """The ends of the job logs of ``outdir`` (only those of the job ids ``jobs``, if given:
+    ``%x-%j.out`` and an array's ``%x-%A_%a.out``)."""
     out = []
     for f in sorted((outdir / "slurm" / "logs").glob("*.out")):
-        out.append(f"---- {f.name}\n{f.read_text()[-4000:]}")
+        if jobs is None or any(f.name.endswith(f"-{j}.out") or f"-{j}_" in f.name
+                               for j in jobs):
+            out.append(f"---- {f.name}\n{f.read_text()[-4000:]}")
     return "\n".join(out)
 
 

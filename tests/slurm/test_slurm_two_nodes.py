@@ -222,21 +222,22 @@ def test_array_on_two_nodes(two_nodes, shared, reference):
     campaign = copy_quickstart(shared / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
     prof = two_node_profile(shared, max_array_size="2")
-    jobs = submit(prof, campaign, "array")
-    assert set(jobs) == {"deps", "array", "merge"}, jobs
-    states = wait_jobs(list(jobs.values()), outdir, 500)
-    if states[jobs["merge"]] != "COMPLETED" and died_in_mpi_init(logs_of(outdir)):
-        # Slurm's pmi2 limit on a loaded machine (docs/slurm.md "Known problems"; seen in the
-        # CI rehearsal of 2026-12-23 at a load of 3): the step died in MPI_Init and dispatched
-        # nothing, the merge was dropped; the documented recovery is to submit again, once
+    for _ in range(2):
         jobs = submit(prof, campaign, "array")
+        assert set(jobs) == {"deps", "array", "merge"}, jobs
         states = wait_jobs(list(jobs.values()), outdir, 500)
-        if states[jobs["merge"]] != "COMPLETED" and died_in_mpi_init(logs_of(outdir)):
-            # twice in a row: in 2 of 2 full CI rehearsals of 2026-12-23, while the test alone
-            # passed 2 of 2 on the same clone; a known limit of Slurm's pmi2 plugin, not of
-            # swimhpc (any other failure still fails below)
-            pytest.xfail("both tries died in MPI_Init through Slurm's pmi2 limit "
-                         "(docs/slurm.md, Known problems)")
+        if states[jobs["merge"]] == "COMPLETED" or not died_in_mpi_init(
+                logs_of(outdir, jobs.values())):
+            break
+        # Slurm's pmi2 limit (docs/slurm.md "Known problems"; seen in the CI rehearsals of
+        # 2026-12-23): the step died in MPI_Init and dispatched nothing, the merge was
+        # dropped; the documented recovery is to submit again, once
+    else:
+        # twice in a row: in 2 of 2 full CI rehearsals of 2026-12-23, while the test alone
+        # passed 2 of 2 on the same clone; a known limit of Slurm's pmi2 plugin, not of
+        # swimhpc (any other failure of either try still fails below)
+        pytest.xfail("both tries died in MPI_Init through Slurm's pmi2 limit "
+                     "(docs/slurm.md, Known problems)")
     finish(jobs, campaign, outdir, reference, 500)
     for i in (0, 1):
         assert job_field(f"{jobs['array']}_{i}", "ExitCode") == "0:0"
