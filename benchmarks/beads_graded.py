@@ -6,6 +6,7 @@ window convergence of the retarded variants.
     python benchmarks/beads_graded.py convergence   # v_n and seconds per window, U/v_s = 250
     python benchmarks/beads_graded.py accuracy      # graded vs window, same window, 40 periods
     python benchmarks/beads_graded.py accuracy --periods 3   # the reduced check of the tests
+    python benchmarks/beads_graded.py extrapolation  # Oseen sum at every stage vs extrapolated
 
 Scenes: the paper's tetrahedron (▲, rho/rho_f = 15, ``pair`` springs) at U = 4.8 and 7.5
 (U/v_s = 160 and 250 with v_s = 0.0300, the 12-period v_s of docs/REPRODUCTION.md) and the
@@ -27,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import beads_common as bc  # noqa: E402
 
+from swimhpc.beads import graded_layout as gl  # noqa: E402
 from swimhpc.beads import run as R  # noqa: E402
 from swimhpc.observables import fit_window, mean_velocity  # noqa: E402
 
@@ -62,13 +64,17 @@ def simulate(sc):
     return v_n(run), run.kernel_wall_s
 
 
-def step_cost(sc, start: int, steps: int) -> float:
-    """Kernel thread CPU seconds per step over [start, start + steps) (compiled beforehand)."""
-    run = R.Run(sc)
-    run.advance(start)
-    t0 = time.thread_time()
-    run.advance(start + steps)
-    return (time.thread_time() - t0) / steps
+def step_cost(sc, start: int, steps: int, repeats: int = 1) -> float:
+    """Kernel thread CPU seconds per step over [start, start + steps) (compiled beforehand),
+    the least of ``repeats`` runs."""
+    best = float("inf")
+    for _ in range(repeats):
+        run = R.Run(sc)
+        run.advance(start)
+        t0 = time.thread_time()
+        run.advance(start + steps)
+        best = min(best, (time.thread_time() - t0) / steps)
+    return best
 
 
 def load() -> str:
@@ -78,20 +84,21 @@ def load() -> str:
 def cost(args) -> None:
     """Per-step cost at the paper's dt = 2.5e-4 on ▲ U/v_s = 250 (dynamic Oseen + Basset):
     current separation with the exponential scheme (the baseline), the graded scheme with the
-    retarded separations and windows 1, 2, 4, 8 T and the whole run (the dynamic Oseen sum at
-    every stage, the default; and extrapolated from stage 0), the exact window scheme at 1 T.
-    Measured over ``--measure`` periods after 9 T (every window filled; the window scheme
-    after 2 T, over 1/20 of that)."""
+    retarded separations and windows 1, 2, 4, 8 T (a tail model: the dynamic Oseen sum at every
+    stage) and the whole run (the default: evaluated every ``evaluation_every`` steps and
+    extrapolated; and forced to every stage, what the extrapolation saves), the exact window
+    scheme at 1 T. Measured over ``--measure`` periods after 9 T (every window filled; the
+    window scheme after 2 T, over 1/20 of that)."""
     dt, T = args.dt, 0.4
     spp = int(round(T / dt))
     start, steps = 9 * spp, int(args.measure * spp)
     periods = int((start + steps) / spp) + 1
     base = {"numerics.dt": dt, "numerics.periods": periods, "numerics.transient_periods": 1}
-    rows = [("exponential", "current", None, True), ("graded", "current", periods, True)]
+    rows = [("exponential", "current", None, None), ("graded", "current", periods, None)]
     for sep in ("retarded", "retarded-comoving"):
-        rows += [("graded", sep, w, True) for w in (1, 2, 4, 8, periods)]
-        rows += [("graded", sep, w, False) for w in (1, 8)]
-    rows += [("window", "retarded", 1, True)]
+        rows += [("graded", sep, w, None) for w in (1, 2, 4, 8, periods)]
+        rows += [("graded", sep, periods, True)]
+    rows += [("window", "retarded", 1, None)]
     print(f"# cost per step, ▲ U/v_s = 250, dt = {dt}, after {start} steps, {steps} steps "
           f"measured; load {load()} ({bc.machine()})")
     results = {}
@@ -107,24 +114,55 @@ def cost(args) -> None:
             if scheme == "window":
                 c = step_cost(sc, 2 * spp, max(spp // 20, steps // 20))
             else:
-                c = step_cost(sc, start, steps)
+                c = step_cost(sc, start, steps, args.repeats)
+            mode = "-" if scheme != "graded" else (
+                "every stage" if R.oseen_every_stage(sc) else "extrapol.")
         finally:
-            R.EVERY_STAGE = True
-        results[(scheme, sep, w, every_stage)] = c
-    baseline = results[("exponential", "current", None, True)]
+            R.EVERY_STAGE = None
+        results[(scheme, sep, w, every_stage)] = (c, mode)
+    baseline = results[("exponential", "current", None, None)][0]
     print(f"{'scheme':12s} {'separation':18s} {'window/T':>9s} {'Oseen sum':>12s} "
           f"{'us/step':>9s} {'/ exponential':>14s}")
-    for (scheme, sep, w, every_stage), c in results.items():
+    for (scheme, sep, w, every_stage), (c, mode) in results.items():
         label = "-" if w is None else ("run" if w == periods else str(w))
-        mode = "-" if scheme != "graded" else ("every stage" if every_stage else "extrapol.")
         print(f"{scheme:12s} {sep:18s} {label:>9s} {mode:>12s} {c * 1e6:9.1f} "
               f"{c / baseline:14.2f}")
     for sep in ("retarded", "retarded-comoving"):
-        for w in (8, periods):
-            ratio = results[("graded", sep, w, True)] / results[("graded", sep, 1, True)]
-            label = "the run" if w == periods else f"{w} T"
-            print(f"graded {sep}: cost per step {label} / 1 T = {ratio:.2f}")
+        ratio = results[("graded", sep, 8, None)][0] / results[("graded", sep, 1, None)][0]
+        print(f"graded {sep}: cost per step 8 T / 1 T = {ratio:.2f} (both with a tail model)")
     print(f"load after: {load()}")
+
+
+def extrapolation(args) -> None:
+    """v_n with the graded dynamic Oseen sum at every stage against the extrapolated one
+    (every ``graded_layout.evaluation_every`` steps), per case, separation, dt and window."""
+    print(f"# every stage vs extrapolated, {args.periods} periods, fit "
+          f"{args.transient}-{args.periods}; load {load()}")
+    print(f"{'case':10s} {'separation':18s} {'dt':>8s} {'window':>7s} {'every':>5s} "
+          f"{'v_n stages':>12s} {'v_n extrap.':>12s} {'diff/v_s':>9s} {'s':>11s}")
+    for case in args.cases:
+        for sep in args.separations:
+            for dt in args.dts:
+                for w in args.windows:
+                    window = float(args.periods if w == 0 else w)
+                    sc = scene(case, **{"numerics.dt": dt, "numerics.periods": args.periods,
+                                        "numerics.transient_periods": args.transient,
+                                        "numerics.history": "graded",
+                                        "numerics.history_window": window,
+                                        "model.oseen_separation": sep})
+                    got = {}
+                    for every_stage in (True, False):
+                        R.EVERY_STAGE = every_stage
+                        try:
+                            got[every_stage] = simulate(sc)
+                        finally:
+                            R.EVERY_STAGE = None
+                    every = gl.evaluation_every(dt, sc.shaking["period"])
+                    diff = (got[False][0] - got[True][0]) / UNIT[case]
+                    label = "run" if w == 0 else f"{w:g} T"
+                    print(f"{case:10s} {sep:18s} {dt:8.2e} {label:>7s} {every:5d} "
+                          f"{got[True][0]:12.5e} {got[False][0]:12.5e} {diff:+9.1e} "
+                          f"{got[True][1]:5.1f}/{got[False][1]:5.1f}", flush=True)
 
 
 def convergence(args) -> None:
@@ -184,7 +222,8 @@ def main(argv=None) -> None:
     sub = ap.add_subparsers(dest="what", required=True)
     c = sub.add_parser("cost")
     c.add_argument("--dt", type=float, default=2.5e-4)
-    c.add_argument("--measure", type=float, default=1.0, help="periods measured")
+    c.add_argument("--measure", type=float, default=2.0, help="periods measured")
+    c.add_argument("--repeats", type=int, default=3, help="the least of this many runs")
     v = sub.add_parser("convergence")
     v.add_argument("--dt", type=float, default=1e-3)
     v.add_argument("--periods", type=int, default=40)
@@ -193,6 +232,14 @@ def main(argv=None) -> None:
     v.add_argument("--exact", type=float, default=1.0,
                    help="also run the exact window scheme up to this window")
     v.add_argument("--separations", nargs="+", default=["retarded", "retarded-comoving"])
+    x = sub.add_parser("extrapolation")
+    x.add_argument("--periods", type=int, default=40)
+    x.add_argument("--transient", type=int, default=10)
+    x.add_argument("--dts", type=float, nargs="+", default=[1e-3, 5e-4, 2.5e-4])
+    x.add_argument("--windows", type=float, nargs="+", default=[0.0],
+                   help="windows in periods; 0 = the whole run")
+    x.add_argument("--cases", nargs="+", default=["tetra250", "tetra160"])
+    x.add_argument("--separations", nargs="+", default=["retarded", "retarded-comoving"])
     a = sub.add_parser("accuracy")
     a.add_argument("--dt", type=float, default=1e-3)
     a.add_argument("--periods", type=int, default=40)
@@ -203,7 +250,8 @@ def main(argv=None) -> None:
     a.add_argument("--schemes", nargs="+", default=["window", "graded"])
     a.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    {"cost": cost, "convergence": convergence, "accuracy": accuracy}[args.what](args)
+    {"cost": cost, "convergence": convergence, "accuracy": accuracy,
+     "extrapolation": extrapolation}[args.what](args)
 
 
 if __name__ == "__main__":

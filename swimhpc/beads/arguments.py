@@ -241,7 +241,7 @@ class FarOseen(NamedTuple):
     inside: Array         # (K, n, 30) [oseen_far_inside]: intervals that entered the far zone
     outside: Array        # (K, n, 30) [oseen_far_outside]: of those, the ones that left the window
     centre: Array         # (n, 3) [oseen_far_centre]: sum of the frame positions of the last period
-    moments: Array        # (K, n, 30) [oseen_far_moments] scratch: recentred moments
+    moments: Array        # (n, 30, K) [oseen_far_moments] scratch: recentred moments
     centres: Array        # (n, 3) [oseen_far_centres] scratch: the expansion points
     work: Array           # (64,) [oseen_far_work] scratch
     cf: Array             # (6, K) [oseen_far_cf] scratch: coefficients at the pair's u
@@ -260,7 +260,7 @@ class GradedOseen(NamedTuple):
     past: Array           # (3, n, 3) [oseen_past]: d^hist at the last three evaluations
     past_t: Array         # (3,) [oseen_past_t]: their times (from the run's start)
     pieces: Array         # (P, 3) int64 [oseen_pieces] scratch: the cover
-    nodes: Array          # (8, M) [oseen_nodes] scratch: one bead's quadrature nodes
+    nodes: Array          # (23, M) [oseen_nodes] scratch: one bead's quadrature nodes, work
     here: Array           # (n, 3) [oseen_here] scratch: the frame positions of the targets
     scratch: Array        # (16,) [oseen_scratch] scratch
     every: int            # evaluate the sum every this many steps (>= 1)

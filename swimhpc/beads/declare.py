@@ -51,23 +51,25 @@ def windowed(scene) -> bool:
         scheme == "graded" and window_steps(scene) < n_steps(scene)))
 
 
-def graded_cover(scene):
-    """The layout of the graded scheme's cover (:mod:`swimhpc.beads.graded_layout`)."""
+def graded_cover(scene, which: str = "oseen"):
+    """The layout of the graded scheme's cover of ``which`` memory, oseen or basset
+    (:mod:`swimhpc.beads.graded_layout`)."""
     from swimhpc.beads import graded_layout as gl
 
-    return gl.layout_for(scene.numerics["dt"], scene.shaking["period"],
-                                    window_steps(scene), n_steps(scene))
+    make = gl.layout_for if which == "oseen" else gl.basset_layout_for
+    return make(scene.numerics["dt"], scene.shaking["period"], window_steps(scene),
+                n_steps(scene))
 
 
-def history_length(scene) -> int:
+def history_length(scene, which: str = "oseen") -> int:
     """Length of the ``*_history`` buffers: full, every step of the run; window, the window,
     the period of the tail mean and a margin; exponential, the number of accumulators;
-    graded, the raw samples its layout needs."""
+    graded, the raw samples the layout of ``which`` memory (oseen, basset) needs."""
     num = scene.numerics
     if num["history"] == "full":
         return n_steps(scene) + 1
     if num["history"] == "graded":
-        return graded_cover(scene).samples
+        return graded_cover(scene, which).samples
     if num["history"] == "window":
         return min(n_steps(scene) + 1, window_steps(scene) + steps_per_period(scene) + 4)
     return num["history_terms"]
@@ -79,7 +81,7 @@ def _history_buffers(prefix: str):
     def buffers(scene, value):
         n = n_beads(scene)
         scheme = scene.numerics["history"]
-        out = [Buffer(f"{prefix}_history", (history_length(scene), n, 3),
+        out = [Buffer(f"{prefix}_history", (history_length(scene, prefix), n, 3),
                       doc=f"{prefix} {'accumulators' if scheme == 'exponential' else 'samples'}"
                       f" ({scheme})")]
         if scheme == "exponential":
@@ -114,7 +116,7 @@ def _graded_buffers(scene, which: str) -> list:
     """The arrays of the graded history of ``which`` (oseen, basset): state and scratch."""
     from swimhpc.beads import graded_layout as gl
 
-    specs = getattr(gl, f"{which}_buffers")(graded_cover(scene), n_beads(scene),
+    specs = getattr(gl, f"{which}_buffers")(graded_cover(scene, which), n_beads(scene),
                                             n_steps(scene))
     return [Buffer(name, shape, dtype, doc=f"graded history ({which})", scratch=scratch)
             for name, shape, dtype, scratch in specs]
@@ -137,27 +139,39 @@ def _basset_buffers(scene, value):
 HISTORY_UNIT = 2.5
 
 
-def _history_units(scene) -> float:
+def graded_oseen_every_stage(scene) -> bool:
+    """The graded dynamic Oseen sum at every Runge-Kutta stage with a tail model (a window
+    shorter than the run); without one it is evaluated every ``evaluation_every`` steps and
+    extrapolated (:func:`swimhpc.beads.run.oseen_every_stage` gives the measured reason)."""
+    return windowed(scene)
+
+
+def _history_units(scene, which: str) -> float:
     if scene.numerics["history"] == "graded":
-        # the quadrature nodes of one pair's cover (two per fine interval and block); the
-        # far zone adds a fixed ~30 x history_terms-like sum per bead
+        # the quadrature nodes of one pair's cover (two per fine interval and block), per
+        # stage; the dynamic Oseen sum once every `every` steps when it is extrapolated
         from swimhpc.beads import graded_layout as gl
 
-        lay = graded_cover(scene)
-        return HISTORY_UNIT * 2.0 * (lay.fine + gl.max_pieces(lay, n_steps(scene)))
+        lay = graded_cover(scene, which)
+        units = HISTORY_UNIT * 2.0 * (lay.fine + gl.max_pieces(lay, n_steps(scene)))
+        if which == "oseen" and not graded_oseen_every_stage(scene):
+            num = scene.numerics
+            units /= INTEGRATORS[num["integrator"]] * gl.evaluation_every(
+                num["dt"], scene.shaking["period"])
+        return units
     weight = 1.0 if scene.numerics["history"] == "exponential" else HISTORY_UNIT
-    return weight * history_length(scene)
+    return weight * history_length(scene, which)
 
 
 def _hydro_cost(scene, value):
     n = n_beads(scene)
     if value in ("oseen", "rpy"):
         return float(n * n)
-    return float(n * n) * _history_units(scene)
+    return float(n * n) * _history_units(scene, "oseen")
 
 
 def _basset_cost(scene, value):
-    return float(n_beads(scene)) * _history_units(scene)
+    return float(n_beads(scene)) * _history_units(scene, "basset")
 
 
 def _pairs_cost(scene, value):

@@ -38,15 +38,17 @@ Three zones of lags, newest first (:func:`graded_blocks.cover`):
 3. **Tail** (finite ``history_window`` only): the window scheme's model, the mean signal of
    the period before the window at the current separation (Basset: by parts).
 
-The Basset memory uses the same zones (the kernel s^(-1/2) needs no expansion; its far zone is
-the NNLS exponential fit of :func:`history.basset_exponentials` on [S0, t_end]) and is
-evaluated at every Runge-Kutta stage. The dynamic Oseen sum likewise with ``every_stage``
-(the solver's default, :data:`swimhpc.beads.run.EVERY_STAGE`); otherwise it is evaluated at
-stage 0 every ``every`` steps and extrapolated quadratically from the last three evaluations
-to the other stages (the first three evaluations are exact at every stage). The
-extrapolation error is d_ttt h^3: small for the shaking frequency, but the forces also carry
-the springs' faster modes, and in the solver it moved v_n by 4.6e-3 v_s at dt = 1e-3
-(tests/validation/test_beads_graded.py), so it is not the default.
+The Basset memory has a cover of its own (graded_layout.basset_layout_for: the kernel
+s^(-1/2) needs no expansion and has no length scale, so blocks of at most 8 intervals and from
+BASSET_FAR = 64 intervals the exponential fit of :func:`history.far_basset_exponentials` on
+[64 h, t_end]) and is evaluated at every Runge-Kutta stage. The dynamic Oseen sum is
+evaluated at every stage with ``every_stage`` (a window shorter than the run, with its tail
+model: :func:`swimhpc.beads.run.oseen_every_stage`); otherwise at stage 0 every ``every``
+steps (graded_layout.evaluation_every, about T/400) and extrapolated quadratically from the
+last three evaluations to the other stages and steps (the first three evaluations are exact
+at every stage). The extrapolation error is ~ (every h)^3 d_ttt: measured |dv_n| <= 5e-6 v_s
+against every stage on the tetrahedron at dt = 1e-3 and 2.5e-4 (docs/beads.md, "When the
+sums are evaluated"); with a tail model it moved v_n by 4.6e-3 v_s, hence every stage there.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ import numpy as np
 from swimhpc.beads import graded_blocks as gb
 from swimhpc.beads.arguments import FarBasset, FarOseen, GradedBasset, GradedOseen, Layout
 from swimhpc.beads import kernel_tables as kt
-from swimhpc.beads.graded_layout import FAR_TERMS, MOMENTS
+from swimhpc.beads.graded_layout import BASSET_FAR_TERMS, FAR_TERMS, MOMENTS
 from swimhpc.compiled import njit
 
 #: moment layout of the far-zone accumulators (graded_layout.MOMENTS = 30): G (3), xi_c G_b
@@ -290,6 +292,9 @@ def _feed_slip(acc, far, samples, m, lag_end, h):
 # --- the near zones: fine intervals and blocks, 2-point Gauss in time -----------------------
 
 NODE_X, NODE_Y, NODE_Z, NODE_GX, NODE_GY, NODE_GZ, NODE_INV, NODE_W = range(8)
+#: the work rows of the node array (graded_layout.NODE_ROWS in all): separation, 1/r^2,
+#: table fraction and index, Y, the four table values of psi_p and of psi_q
+W_RX, W_INV_R2, W_U, W_K, W_Y, W_P, W_Q = 8, 11, 12, 13, 14, 15, 19
 
 
 @njit(inline="always")
@@ -402,12 +407,11 @@ GAUSS_OFFSET = gb.GAUSS
 @njit(fastmath=True, error_model="numpy")
 def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
     """sum over the nodes of weight H(x_i - x_node, s) . g_node, the kernel interpolated in
-    the tables psi_p, psi_q (kernel_tables; the potential dipole beyond FAR_Y). Written
-    without branches so that the compiler vectorises it (gathers from the tables): about
-    7 ns per node and pair against 20 for the scalar loop (benchmarks/beads_graded.py)."""
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
+    the tables psi_p, psi_q (kernel_tables; the potential dipole beyond FAR_Y). Three passes
+    over the rows WORK.. of ``nodes``: separations and table positions (square roots and
+    divisions, vectorised), the table gathers (scalar loads: the compiler does not vectorise
+    gathers on this machine), the cubic interpolation and the sum (vectorised); 13 ns per
+    node and pair against 19 for the single scalar loop (benchmarks/RESULTS.md)."""
     sc = kt.POINTS / kt.FAR_Y
     top = kt.POINTS - 0.5
     for q in range(count):
@@ -417,20 +421,37 @@ def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
         r2 = rx * rx + ry * ry + rz * rz
         Y = math.sqrt(r2) * nodes[NODE_INV, q]
         x = min(Y * sc, top) + 2.0
-        k = np.int64(x)
-        u = x - k
-        f0 = psi_p[k - 1]
-        f1 = psi_p[k]
-        f2 = psi_p[k + 1]
-        f3 = psi_p[k + 2]
+        kf = math.floor(x)
+        nodes[W_RX, q] = rx
+        nodes[W_RX + 1, q] = ry
+        nodes[W_RX + 2, q] = rz
+        nodes[W_INV_R2, q] = 1.0 / r2
+        nodes[W_U, q] = x - kf
+        nodes[W_K, q] = kf
+        nodes[W_Y, q] = Y
+    for q in range(count):
+        k = np.int64(nodes[W_K, q])
+        for c in range(4):
+            nodes[W_P + c, q] = psi_p[k - 1 + c]
+            nodes[W_Q + c, q] = psi_q[k - 1 + c]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for q in range(count):
+        u = nodes[W_U, q]
+        f0 = nodes[W_P, q]
+        f1 = nodes[W_P + 1, q]
+        f2 = nodes[W_P + 2, q]
+        f3 = nodes[W_P + 3, q]
         pp = f1 + u * (0.5 * (f2 - f0) + u * (f0 - 2.5 * f1 + 2.0 * f2 - 0.5 * f3
                                               + u * (1.5 * (f1 - f2) + 0.5 * (f3 - f0))))
-        f0 = psi_q[k - 1]
-        f1 = psi_q[k]
-        f2 = psi_q[k + 1]
-        f3 = psi_q[k + 2]
+        f0 = nodes[W_Q, q]
+        f1 = nodes[W_Q + 1, q]
+        f2 = nodes[W_Q + 2, q]
+        f3 = nodes[W_Q + 3, q]
         pq = f1 + u * (0.5 * (f2 - f0) + u * (f0 - 2.5 * f1 + 2.0 * f2 - 0.5 * f3
                                               + u * (1.5 * (f1 - f2) + 0.5 * (f3 - f0))))
+        Y = nodes[W_Y, q]
         dipole = -0.25 / (math.pi * Y * Y * Y)
         far = Y >= kt.FAR_Y
         pp = dipole if far else pp
@@ -439,8 +460,11 @@ def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
         gx = nodes[NODE_GX, q]
         gy = nodes[NODE_GY, q]
         gz = nodes[NODE_GZ, q]
+        rx = nodes[W_RX, q]
+        ry = nodes[W_RX + 1, q]
+        rz = nodes[W_RX + 2, q]
         p = pp * w
-        proj = pq * w * (rx * gx + ry * gy + rz * gz) / r2
+        proj = pq * w * (rx * gx + ry * gy + rz * gz) * nodes[W_INV_R2, q]
         ax += p * gx - proj * rx
         ay += p * gy - proj * ry
         az += p * gz - proj * rz
@@ -471,19 +495,19 @@ def _far_sum(far, factor, centre_count, here, current, out, scale):
             for e in range(MOMENTS):
                 A[e] = factor[k] * (far.inside[k, j, e] - far.outside[k, j, e])
             for b in range(3):
-                mom[k, j, b] = A[b]
-                mom[k, j, 3 + b] = A[3 + b] - c0 * A[b]
-                mom[k, j, 6 + b] = A[6 + b] - c1_ * A[b]
-                mom[k, j, 9 + b] = A[9 + b] - c2_ * A[b]
+                mom[j, b, k] = A[b]
+                mom[j, 3 + b, k] = A[3 + b] - c0 * A[b]
+                mom[j, 6 + b, k] = A[6 + b] - c1_ * A[b]
+                mom[j, 9 + b, k] = A[9 + b] - c2_ * A[b]
                 for q in range(6):
                     a1, a2 = PAIRS[q]
                     ca = c0 if a1 == 0 else (c1_ if a1 == 1 else c2_)
                     cb = c0 if a2 == 0 else (c1_ if a2 == 1 else c2_)
-                    mom[k, j, 12 + 3 * q + b] = (A[12 + 3 * q + b] - ca * A[3 + 3 * a2 + b]
+                    mom[j, 12 + 3 * q + b, k] = (A[12 + 3 * q + b] - ca * A[3 + 3 * a2 + b]
                                                  - cb * A[3 + 3 * a1 + b] + ca * cb * A[b])
             if current:
                 for e in range(3, MOMENTS):
-                    mom[k, j, e] = 0.0
+                    mom[j, e, k] = 0.0
     coef = far.coef
     U = coef.shape[0]
     cf = far.cf
@@ -517,7 +541,7 @@ def _far_moment_sums(cf, mom, j, K, M0, M1, S):
         a0 = 0.0
         a1 = 0.0
         for k in range(K):
-            g = mom[k, j, b]
+            g = mom[j, b, k]
             a0 += cf[0, k] * g
             a1 += cf[3, k] * g
         M0[0, b] = a0
@@ -527,7 +551,7 @@ def _far_moment_sums(cf, mom, j, K, M0, M1, S):
         a1 = 0.0
         a2 = 0.0
         for k in range(K):
-            g = mom[k, j, 3 + e]
+            g = mom[j, 3 + e, k]
             a0 += cf[1, k] * g
             a1 += cf[4, k] * g
             a2 += cf[3, k] * g
@@ -541,7 +565,7 @@ def _far_moment_sums(cf, mom, j, K, M0, M1, S):
         a3 = 0.0
         a4 = 0.0
         for k in range(K):
-            g = mom[k, j, 12 + e]
+            g = mom[j, 12 + e, k]
             a0 += cf[1, k] * g
             a1 += cf[2, k] * g
             a2 += cf[3, k] * g
@@ -869,7 +893,8 @@ def far_oseen(lay: Layout, buf: dict, dt: float, t_end: float, nu: float, r_max:
     return far, err
 
 
-def far_basset(lay: Layout, buf: dict, dt: float, t_end: float, terms: int = FAR_TERMS):
+def far_basset(lay: Layout, buf: dict, dt: float, t_end: float,
+               terms: int = BASSET_FAR_TERMS):
     """(FarBasset or None, fit error) on the buffers ``buf``."""
     from swimhpc.beads import history
 

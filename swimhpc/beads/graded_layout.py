@@ -14,16 +14,25 @@ from swimhpc.beads.arguments import Layout
 
 #: accumulated moments per bead and exponential of the far zone: G, xi G, xi xi G (symmetric)
 MOMENTS = 30
+#: rows of the dynamic Oseen node array: 8 of the nodes, 15 of work (graded_history.W_*)
+NODE_ROWS = 23
 
 
 def make_layout(dt: float, period: float, window_steps: int, run_steps: int, *, fine: int,
                 per_level: int, cap_fraction: float, far_periods: float) -> Layout:
     """Blocks up to ``cap_fraction`` T long; the far zone from ``far_periods`` T if the window
     reaches two cap blocks beyond it (else the blocks cover the whole window)."""
-    period_steps = max(1, int(round(period / dt)))
     cap = max(1, int(math.floor(math.log2(max(2.0, cap_fraction * period / dt)))))
-    size = 1 << cap
     far = int(math.ceil(far_periods * period / dt)) if far_periods > 0 else 0
+    return layout_in_steps(max(1, int(round(period / dt))), window_steps, run_steps,
+                           fine=fine, per_level=per_level, cap_level=cap, far=far)
+
+
+def layout_in_steps(period_steps: int, window_steps: int, run_steps: int, *, fine: int,
+                    per_level: int, cap_level: int, far: int) -> Layout:
+    """:func:`make_layout` with the longest block (2^cap_level intervals) and the start of
+    the far zone (``far`` intervals; 0: none) counted in steps."""
+    size = 1 << cap_level
     if far and min(window_steps, run_steps) < far + 2 * size:
         far = 0
     windowed = window_steps < run_steps
@@ -35,9 +44,10 @@ def make_layout(dt: float, period: float, window_steps: int, run_steps: int, *, 
         need = max(need, far + 2 * size + 8, period_steps + 4)
     if windowed:
         need = max(need, window_steps + period_steps + size + 8)
-    return Layout(fine=int(fine), per_level=int(per_level), cap_level=cap,
-                  window=int(min(window_steps, run_steps + 1)), period=period_steps, far=far,
-                  ring=ring, cap_ring=int(cap_ring), samples=int(min(need, run_steps + 2)))
+    return Layout(fine=int(fine), per_level=int(per_level), cap_level=int(cap_level),
+                  window=int(min(window_steps, run_steps + 1)), period=int(period_steps),
+                  far=int(far), ring=ring, cap_ring=int(cap_ring),
+                  samples=int(min(need, run_steps + 2)))
 
 
 def ring_rows(lay: Layout) -> int:
@@ -57,13 +67,28 @@ PER_LEVEL = 4
 CAP_FRACTION = 0.125
 FAR_PERIODS = 4.0
 FAR_TERMS = 14
-#: the dynamic Oseen sum is evaluated about every EVAL_FRACTION T (every step at dt >= T/400)
+#: the dynamic Oseen sum without a tail model is evaluated about every EVAL_FRACTION T (every
+#: step at dt >= T/400) and extrapolated in between (swimhpc.beads.run.oseen_every_stage)
 EVAL_FRACTION = 1.0 / 400.0
+#: the Basset memory's own cover: its kernel s^(-1/2) has no length scale to resolve (no
+#: separation), so its far zone -- exponentials, exact in the slip -- starts at BASSET_FAR
+#: intervals, after the fine zone and blocks of 2, 4 and 8 (cap level 3); BASSET_FAR_TERMS
+#: exponentials fit s^(-1/2) on [64 h, t_end] to 3.4e-8 at dt = 2.5e-4 and 60 periods of
+#: 0.4 (the fit error is in the protocol as graded_basset_fit)
+BASSET_CAP_LEVEL = 3
+BASSET_FAR = 64
+BASSET_FAR_TERMS = 24
 
 
 def layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:
     return make_layout(dt, period, window_steps, run_steps, fine=FINE, per_level=PER_LEVEL,
                           cap_fraction=CAP_FRACTION, far_periods=FAR_PERIODS)
+
+
+def basset_layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:
+    return layout_in_steps(max(1, int(round(period / dt))), window_steps, run_steps,
+                           fine=FINE, per_level=PER_LEVEL, cap_level=BASSET_CAP_LEVEL,
+                           far=BASSET_FAR)
 
 
 def evaluation_every(dt: float, period: float) -> int:
@@ -82,7 +107,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
            ("oseen_past", (3, n, 3), "float64", False),
            ("oseen_past_t", (3,), "float64", False),
            ("oseen_pieces", (pieces, 3), "int64", True),
-           ("oseen_nodes", (8, 2 * (lay.fine + pieces) + 4), "float64", True),
+           ("oseen_nodes", (NODE_ROWS, 2 * (lay.fine + pieces) + 4), "float64", True),
            ("oseen_here", (n, 3), "float64", True),
            ("oseen_scratch", (16,), "float64", True)]
     if lay.far:
@@ -90,7 +115,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
         out += [("oseen_far_inside", (K, n, MOMENTS), "float64", False),
                 ("oseen_far_outside", (K, n, MOMENTS), "float64", False),
                 ("oseen_far_centre", (n, 3), "float64", False),
-                ("oseen_far_moments", (K, n, MOMENTS), "float64", True),
+                ("oseen_far_moments", (n, MOMENTS, K), "float64", True),
                 ("oseen_far_centres", (n, 3), "float64", True),
                 ("oseen_far_work", (64,), "float64", True),
                 ("oseen_far_cf", (6, K), "float64", True),
@@ -100,7 +125,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
     return out
 
 
-def basset_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TERMS):
+def basset_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = BASSET_FAR_TERMS):
     """As :func:`oseen_buffers` for the Basset memory (slip samples: ``basset_history``)."""
     pieces = max_pieces(lay, run_steps)
     out = [("basset_blocks", (lay.cap_level + 1, ring_rows(lay), n_beads, 2, 3), "float64",

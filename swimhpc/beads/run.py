@@ -140,25 +140,40 @@ def hydro_of(scene, buf: dict) -> A.Hydro | None:
         matrix=buf["hydro_matrix"], system=buf["hydro_system"], rhs_copy=buf["rhs_copy"])
 
 
-#: the graded dynamic Oseen sum at every stage (True) or extrapolated from stage 0 (False)
-EVERY_STAGE = True
+#: the graded dynamic Oseen sum: None, the rule of :func:`oseen_every_stage` (the default);
+#: True / False force every stage / the extrapolation (benchmarks and tests compare the two)
+EVERY_STAGE = None
+
+
+def oseen_every_stage(scene) -> bool:
+    """Whether the graded dynamic Oseen sum is evaluated at every Runge-Kutta stage (a window
+    shorter than the run, with its tail model) or every ``graded_layout.evaluation_every``
+    steps and extrapolated quadratically in between (the whole history). Measured
+    (benchmarks/beads_graded.py extrapolation): with the whole history the extrapolation
+    moves v_n by at most 5e-6 v_s (dt = 1e-3 to 2.5e-4, both retarded separations); with a
+    0.5 T window and its tail model by 4.6e-3 v_s, so a tail keeps every stage."""
+    if EVERY_STAGE is not None:
+        return bool(EVERY_STAGE)
+    return declare.graded_oseen_every_stage(scene)
 
 
 def _graded_parts(scene, buf: dict, fit: dict):
     """(GradedBasset or None, GradedOseen or None) of the graded scheme; the far-zone fit
     errors go into fit['errors']."""
     from swimhpc.beads import graded_history as gh
+    from swimhpc.beads import graded_layout as gl
 
     num, eff, f = scene.numerics, scene.effects, scene.fluid
-    lay = declare.graded_cover(scene)
+    lay = declare.graded_cover(scene, "oseen")
     dt, T = float(num["dt"]), float(scene.shaking["period"])
     t_end = declare.n_steps(scene) * dt
     basset = oseen = None
     if eff["basset"]:
-        far, err = gh.far_basset(lay, buf, dt, t_end)
+        lay_b = declare.graded_cover(scene, "basset")
+        far, err = gh.far_basset(lay_b, buf, dt, t_end)
         if far is not None:
             fit["errors"]["graded_basset_fit"] = err
-        basset = gh.graded_basset(lay, buf, far)
+        basset = gh.graded_basset(lay_b, buf, far)
     if eff["hydrodynamics"] == "dynamic-oseen":
         p, s = scene.particle, scene.shaking
         sep = scene.model["oseen_separation"]
@@ -172,12 +187,11 @@ def _graded_parts(scene, buf: dict, fit: dict):
         far, err = gh.far_oseen(lay, buf, dt, t_end, f["viscosity"] / f["density"], r_max)
         if far is not None:
             fit["errors"]["graded_oseen_fit"] = err
-        # evaluated at every Runge-Kutta stage: extrapolating the stage-0 values to the other
-        # stages (graded_history.oseen_disturbance) moved v_n by 2.4e-3 v_s at dt = 1e-3
-        # (benchmarks/beads_graded.py cost prints what it saves)
+        every_stage = oseen_every_stage(scene)
+        every = 1 if every_stage else gl.evaluation_every(dt, T)
         oseen = gh.graded_oseen(lay, buf, far, current=sep == "current",
                                 comoving=shaking_of(scene) if sep == "retarded-comoving"
-                                else None, every=1, every_stage=EVERY_STAGE)
+                                else None, every=every, every_stage=every_stage)
     return basset, oseen
 
 

@@ -208,10 +208,13 @@ def _basset_reference(t, slip, s_min, t_start):
     return np.einsum("s,sid->id", w / np.sqrt(s), deriv)
 
 
+@pytest.mark.parametrize("cover", ["basset", "oseen"])
 @pytest.mark.parametrize("window", [400, 2400, 10 ** 7])
-def test_graded_basset_matches_the_reference(window):
-    """The Basset memory int w'/sqrt(t - t') over lags >= h (blocks, far-zone exponentials):
-    measured 3e-6 .. 2e-5 of the largest component; tolerance 1e-4."""
+def test_graded_basset_matches_the_reference(window, cover):
+    """The Basset memory int w'/sqrt(t - t') over lags >= h (blocks, far-zone exponentials),
+    on the solver's Basset cover (far zone from gl.BASSET_FAR intervals) and on the dynamic
+    Oseen one (blocks to 4 T): measured 3e-6 .. 2e-5 of the largest component; tolerance
+    1e-4."""
     rng = np.random.default_rng(5)
     a = rng.normal(size=(4, 3))
     ph = rng.uniform(0, 2 * np.pi, (4, 3))
@@ -222,8 +225,12 @@ def test_graded_basset_matches_the_reference(window):
 
     n = 2300
     tau = 0.5 * H
-    lay = gl.make_layout(H, T, window, n + 2, fine=gl.FINE, per_level=gl.PER_LEVEL,
-                         cap_fraction=gl.CAP_FRACTION, far_periods=gl.FAR_PERIODS)
+    if cover == "basset":
+        lay = gl.basset_layout_for(H, T, window, n + 2)
+        assert lay.far == gl.BASSET_FAR
+    else:
+        lay = gl.make_layout(H, T, window, n + 2, fine=gl.FINE, per_level=gl.PER_LEVEL,
+                             cap_fraction=gl.CAP_FRACTION, far_periods=gl.FAR_PERIODS)
     buf = gl.allocate(gl.basset_buffers(lay, 4, n + 2))
     far, err = gh.far_basset(lay, buf, H, (n + 2) * H)
     g = gh.graded_basset(lay, buf, far)
@@ -237,4 +244,6 @@ def test_graded_basset_matches_the_reference(window):
     t = n * H + tau
     m0 = max(0, n - 1 - window)
     expected = _basset_reference(t, slip, H, m0 * H)
-    assert np.abs(out - expected).max() < 1e-4 * np.abs(expected).max()
+    err = np.abs(out - expected).max() / np.abs(expected).max()
+    print(f"graded Basset, {cover} cover, window {window}: {err:.1e}")
+    assert err < 1e-4

@@ -9,11 +9,14 @@ dynamic Oseen sum to the later Runge-Kutta stages (graded_history docstring); ea
 its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 
 * default: ▲ U/v_s = 250, both retarded separations, 3 periods (fit 1-3), a 0.5 T window
-  (blocks, the straddling block and the tail; a far zone needs a window beyond 4 T):
-  measured 7e-5 (retarded) and 2.3e-4 v_s (co-moving). With the dynamic Oseen sum
-  extrapolated from stage 0 to the later stages instead of evaluated at each (run.EVERY_STAGE
-  = False) the retarded case differed by 4.6e-3 v_s: the reason the default evaluates it at
-  every stage;
+  (blocks, the straddling block, the Basset far zone with the window and the tail; with a
+  tail model the dynamic Oseen sum is evaluated at every stage, run.oseen_every_stage):
+  measured 4.8e-4 (retarded) and 5.9e-4 v_s (co-moving). Before the Basset memory had its own
+  cover (far zone from 64 intervals) it was 7e-5 and 2.3e-4; with the whole history the new
+  cover is as close to ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an
+  independent quadrature the two covers agree to 1e-4 with and without a window
+  (tests/physics/test_graded_history.py). Why the window moved the solver's difference is
+  not understood (docs/beads.md, "The graded scheme");
 * slow: every case, 40 periods (fit 10-40; the ring 20, fit 5-20), a 1 T window (the window
   sums cost 3-15 min each here). Measured: benchmarks/RESULTS.md, "Graded history of the
   retarded kernels".
@@ -70,3 +73,47 @@ def test_graded_matches_the_window_sum_reduced(scenes_dir, separation):
 def test_graded_matches_the_window_sum(scenes_dir, case, separation, periods, transient):
     """The ring's window sum costs 4.7x the tetrahedron's per step (56 pairs): 20 periods."""
     assert _compare(scenes_dir, case, separation, periods, transient, 1.0) <= 2e-3
+
+
+def _graded_run(scenes_dir, dt, periods, window, every_stage):
+    from swimhpc.beads import run as R
+
+    shape, over = CASES["tetra250"]
+    scene = swimhpc.load_scene(scenes_dir / f"{shape}.toml", {
+        **over, "numerics.dt": dt, "numerics.periods": periods,
+        "numerics.transient_periods": 1, "numerics.history": "graded",
+        "numerics.history_window": window, "model.oseen_separation": "retarded"})
+    R.EVERY_STAGE = every_stage
+    try:
+        run = Run(scene)
+    finally:
+        R.EVERY_STAGE = None
+    return scene, run
+
+
+def test_the_oseen_sum_is_extrapolated_only_without_a_tail(scenes_dir):
+    """The rule of run.oseen_every_stage: the whole history evaluates the dynamic Oseen sum
+    every ~T/400 (every 4th step at the paper's dt = 2.5e-4) and extrapolates; a window
+    shorter than the run (a tail model) evaluates it at every stage."""
+    _, whole = _graded_run(scenes_dir, 2.5e-4, 3, 3.0, None)
+    g = whole.args[3].oseen.graded
+    assert (g.every_stage, g.every) == (False, 4)
+    _, windowed = _graded_run(scenes_dir, 2.5e-4, 3, 0.5, None)
+    g = windowed.args[3].oseen.graded
+    assert (g.every_stage, g.every) == (True, 1)
+
+
+def test_the_extrapolated_oseen_sum_matches_every_stage(scenes_dir):
+    """▲ U/v_s = 250, retarded, the whole history, dt = 1e-3, 3 periods (fit 1-3): v_n with
+    the extrapolated dynamic Oseen sum against every stage. Measured 3.2e-6 v_s (40 periods
+    and dt = 2.5e-4: benchmarks/beads_graded.py extrapolation); tolerance 1e-4 v_s."""
+    got = []
+    for every_stage in (True, None):
+        scene, run = _graded_run(scenes_dir, 1e-3, 3, 3.0, every_stage)
+        run.advance()
+        s = run.samples()
+        T = scene.shaking["period"]
+        got.append(mean_velocity(s["time"], s["y_c"], fit_window(T, 3, 1), T)["v_n"])
+    diff = abs(got[1] - got[0]) / V_S["tetrahedron_up"]
+    print(f"extrapolated vs every stage: |diff| = {diff:.1e} v_s")
+    assert diff <= 1e-4
