@@ -39,10 +39,12 @@ CASES = {
                                      "model.spring_convention": "pair"}),
     "tetra250": ("tetrahedron_up", {"shaking.amplitude": 250 * V_S,
                                      "model.spring_convention": "pair"}),
+    "tetra500": ("tetrahedron_up", {"shaking.amplitude": 500 * V_S,
+                                     "model.spring_convention": "pair"}),
     "ring": ("ring", {"shaking.amplitude": 5.1, "shaking.asymmetry": 1.0}),
 }
 #: the v_s each case's v_n difference is measured in
-UNIT = {"tetra160": V_S, "tetra250": V_S, "ring": V_S_RING}
+UNIT = {"tetra160": V_S, "tetra250": V_S, "tetra500": V_S, "ring": V_S_RING}
 
 
 def scene(case: str, **over):

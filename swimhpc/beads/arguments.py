@@ -277,6 +277,8 @@ class FarBasset(NamedTuple):
     start: float          # S0
     inside: Array         # (K, n, 3) [basset_far_inside]
     outside: Array        # (K, n, 3) [basset_far_outside]
+    factors: Array        # (2, K + 1) [basset_far_factors] scratch: e^{-lambda tau} of the
+                          # last two stage offsets tau, tau + 1 in column K (0: empty)
 
 
 class GradedBasset(NamedTuple):

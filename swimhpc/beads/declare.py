@@ -137,6 +137,11 @@ def _basset_buffers(scene, value):
 #: cost more than a plain term. Measured (benchmarks/RESULTS.md, "Cost model"): with a weight
 #: of 1, measured / predicted was 2.0-3.3 for full and window against 1.06 for exponential.
 HISTORY_UNIT = 2.5
+#: work units of one quadrature node of the graded scheme per pair (or bead) and stage:
+#: measured against HISTORY_UNIT per node, measured / predicted was 0.15 (1 T window, every
+#: stage) and 0.23 (the whole history, extrapolated) on the tetrahedron at dt = 1e-3
+#: (benchmarks/cost_model.py, 2026-12-24): a node is cheaper than a sample of full/window
+GRADED_NODE_UNIT = 0.45
 
 
 def graded_oseen_every_stage(scene) -> bool:
@@ -153,7 +158,7 @@ def _history_units(scene, which: str) -> float:
         from swimhpc.beads import graded_layout as gl
 
         lay = graded_cover(scene, which)
-        units = HISTORY_UNIT * 2.0 * (lay.fine + gl.max_pieces(lay, n_steps(scene)))
+        units = GRADED_NODE_UNIT * 2.0 * (lay.fine + gl.max_pieces(lay, n_steps(scene)))
         if which == "oseen" and not graded_oseen_every_stage(scene):
             num = scene.numerics
             units /= INTEGRATORS[num["integrator"]] * gl.evaluation_every(

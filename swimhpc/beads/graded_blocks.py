@@ -106,9 +106,10 @@ def push_derivative(n, h, samples, blocks, lay):
 
 @njit
 def cover(n, lo, lay, out):
-    """out[k] = (level, first interval, end) of the pieces covering the intervals [lo, n - 1),
-    newest first; level 0 is the fine zone as one piece. A piece whose first interval is
-    below lo is the straddling block: only its part [lo, end) is in the cover. Returns the
+    """out[k] = (level, first interval, end, ring slot) of the pieces covering the intervals
+    [lo, n - 1), newest first; level 0 is the fine zone as one piece (slot 0: unused). A piece whose first interval is below lo is
+    the straddling block: only its part [lo, end) is in the cover. The slots of one level's
+    consecutive blocks count down (one integer division per level, not per piece). Returns the
     number of pieces."""
     e = n - 1
     if e <= lo:
@@ -118,6 +119,7 @@ def cover(n, lo, lay, out):
     out[k, 0] = 0
     out[k, 1] = c
     out[k, 2] = e
+    out[k, 3] = 0
     k += 1
     level = 1
     while c > lo:
@@ -126,12 +128,16 @@ def cover(n, lo, lay, out):
             stop = ((c - lay.per_level * size) // (2 * size)) * (2 * size)
         else:
             stop = lo - size
+        ring = ring_of(lay, level)
+        slot = ((c - size) >> level) % ring
         while c > lo and c > stop:
             if k >= out.shape[0]:
                 raise IndexError("graded history: more cover pieces than allocated")
             out[k, 0] = level
             out[k, 1] = c - size
             out[k, 2] = c
+            out[k, 3] = slot
+            slot = slot - 1 if slot > 0 else ring - 1
             k += 1
             c -= size
         level += 1

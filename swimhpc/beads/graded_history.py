@@ -195,26 +195,50 @@ def _feed(acc, far, samples, frame, m, lag_end, sign, tmp):
 
 
 @njit
+def _feed_range(acc, far, samples, frame, first, end, lag_end, tmp, fk):
+    """_feed of the intervals [first, end) into acc, lag_end the newer-end lag of interval
+    end - 1; the weights by the recurrence w_k(m - 1) = w_k(m) e^{-lambda_k h} (one exp per
+    exponential, not per interval)."""
+    nb = samples.shape[1]
+    K = far.rates.shape[0]
+    for k in range(K):
+        fk[k] = far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start))
+    for m in range(end - 1, first - 1, -1):
+        for j in range(nb):
+            _interval_moments(samples, frame, m, j, tmp)
+            for k in range(K):
+                w = fk[k]
+                for e in range(MOMENTS):
+                    acc[k, j, e] += w * tmp[e]
+        for k in range(K):
+            fk[k] *= far.decay[k]
+
+
+@njit
 def _push_far(n, h, samples, frame, lay, far):
     """After the sample of step n: advance the far-zone accumulators to t_n, let the cap block
     that crossed the far boundary in, and (finite window) the interval that left the window
-    out; the running sum of the last period's positions for the centre."""
+    out; the running sum of the last period's positions for the centre. The accumulator of
+    what left the window is zero (and not decayed) until the first interval leaves."""
     if far is None:
         return
     nb = samples.shape[1]
     L = samples.shape[0]
+    m_out = n - 1 - lay.window
     for k in range(far.rates.shape[0]):
         e = far.decay[k]
         for j in range(nb):
             for q in range(MOMENTS):
                 far.inside[k, j, q] *= e
-                far.outside[k, j, q] *= e
-    tmp = np.empty(MOMENTS)
+            if m_out > 0:
+                for q in range(MOMENTS):
+                    far.outside[k, j, q] *= e
+    tmp = far.work[16:16 + MOMENTS]
+    fk = far.work[0:16]
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
-    for m in range(old, new):
-        _feed(far.inside, far, samples, frame, m, (n - m - 1) * h, 1.0, tmp)
-    m_out = n - 1 - lay.window
+    if new > old:
+        _feed_range(far.inside, far, samples, frame, old, new, (n - new) * h, tmp, fk)
     if m_out >= 0 and m_out < new:
         _feed(far.outside, far, samples, frame, m_out, (n - m_out - 1) * h, 1.0, tmp)
     s = n % L
@@ -262,17 +286,19 @@ def _push_basset_far(n, h, samples, lay, far):
     if far is None:
         return
     nb = samples.shape[1]
+    m_out = n - 1 - lay.window
     for k in range(far.rates.shape[0]):
         e = far.decay[k]
         for j in range(nb):
             for d in range(3):
                 far.inside[k, j, d] *= e
-                far.outside[k, j, d] *= e
+            if m_out > 0:
+                for d in range(3):
+                    far.outside[k, j, d] *= e
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
     for m in range(old, new):
         _feed_slip(far.inside, far, samples, m, (n - m - 1) * h, h)
-    m_out = n - 1 - lay.window
     if m_out >= 0 and m_out < new:
         _feed_slip(far.outside, far, samples, m_out, (n - m_out - 1) * h, h)
 
@@ -351,9 +377,10 @@ def _nodes_of(j, n, tau, h, nu, lo, count, pieces, samples, frame, blocks, lay, 
         first = pieces[k, 1]
         end = pieces[k, 2]
         if level == 0:
+            b = first % L
             for m in range(first, end):
-                a = m % L
-                b = (m + 1) % L
+                a = b
+                b = a + 1 if a + 1 < L else 0
                 for side in range(2):
                     f = 0.5 - GAUSS_OFFSET if side == 0 else 0.5 + GAUSS_OFFSET
                     s = t - (m + f) * h
@@ -377,7 +404,7 @@ def _nodes_of(j, n, tau, h, nu, lo, count, pieces, samples, frame, blocks, lay, 
             _straddle(lo, end, h, frame, j, xm, xs)
             start = lo
         else:
-            blk = blocks[level, (first >> level) % gb.ring_of(lay, level)]
+            blk = blocks[level, pieces[k, 3]]
             for d in range(3):
                 gm[d] = blk[j, gb.G_MEAN, d]
                 gs[d] = blk[j, gb.G_SLOPE, d]
@@ -776,10 +803,13 @@ def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip
         first = pieces[k, 1]
         end = pieces[k, 2]
         if level == 0:
+            s1 = first % L
             for m in range(first, end):
+                s0 = s1
+                s1 = s0 + 1 if s0 + 1 < L else 0
                 wgt = 2.0 * _sqrt_gap((n - m) * h + tau, (n - m - 1) * h + tau) / h
-                a = samples[(m + 1) % L]
-                b = samples[m % L]
+                a = samples[s1]
+                b = samples[s0]
                 for i in range(nb):
                     for d in range(3):
                         out[i, d] += wgt * (a[i, d] - b[i, d])
@@ -800,7 +830,7 @@ def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip
             nodes[1, q] = 0.5 * D
             nodes[2, q] = off
             index[q, 0] = level
-            index[q, 1] = (first >> level) % gb.ring_of(lay, level)
+            index[q, 1] = pieces[k, 3]
             q += 1
     _basset_nodes(q, nodes, index, graded.blocks, out)
     if after_push:
@@ -821,14 +851,34 @@ def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip
 
 
 @njit
+def _stage_factors(far, tau):
+    """e^{-lambda_k tau} (K,) from the two-slot cache far.factors (a Runge-Kutta step has at
+    most a few distinct stage offsets: RK4 h/2 twice, then h)."""
+    K = far.rates.shape[0]
+    F = far.factors
+    key = tau + 1.0
+    for r in range(2):
+        if F[r, K] == key:
+            return F[r, :K]
+    # replace the slot not used last: slot 0 holds the newest entry
+    for k in range(K + 1):
+        F[1, k] = F[0, k]
+    for k in range(K):
+        F[0, k] = math.exp(-far.rates[k] * tau)
+    F[0, K] = key
+    return F[0, :K]
+
+
+@njit
 def _basset_far(n, tau, after_push, h, m0, samples, far, out):
     """The far zone's part of basset_sum (nothing without a far zone)."""
     if far is None:
         return
     nb = out.shape[0]
     L = samples.shape[0]
+    fac = _stage_factors(far, tau) if after_push else far.decay
     for kk in range(far.rates.shape[0]):
-        f = math.exp(-far.rates[kk] * tau) if after_push else far.decay[kk]
+        f = fac[kk]
         for i in range(nb):
             for d in range(3):
                 out[i, d] += f * (far.inside[kk, i, d] - far.outside[kk, i, d])
@@ -880,6 +930,9 @@ def far_oseen(lay: Layout, buf: dict, dt: float, t_end: float, nu: float, r_max:
 
     if lay.far == 0:
         return None, 0.0
+    if terms > 16:
+        raise ValueError(f"far-zone terms = {terms}: at most 16 (the push keeps its weights "
+                         "in oseen_far_work[0:16])")
     start = lay.far * dt
     lam, coef, du, err = history.far_oseen_exponentials(start, max(t_end, 2.0 * start), terms,
                                                         nu, r_max)
@@ -904,7 +957,7 @@ def far_basset(lay: Layout, buf: dict, dt: float, t_end: float,
     lam, c, err = history.far_basset_exponentials(start, max(t_end, 2.0 * start), terms)
     far = FarBasset(decay=np.exp(-lam * dt), weight=c * -np.expm1(-lam * dt) / lam, rates=lam,
                     start=start, inside=buf["basset_far_inside"],
-                    outside=buf["basset_far_outside"])
+                    outside=buf["basset_far_outside"], factors=buf["basset_far_factors"])
     return far, err
 
 

@@ -106,7 +106,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
            ("oseen_blocks", (lay.cap_level + 1, ring_rows(lay), n, 4, 3), "float64", False),
            ("oseen_past", (3, n, 3), "float64", False),
            ("oseen_past_t", (3,), "float64", False),
-           ("oseen_pieces", (pieces, 3), "int64", True),
+           ("oseen_pieces", (pieces, 4), "int64", True),
            ("oseen_nodes", (NODE_ROWS, 2 * (lay.fine + pieces) + 4), "float64", True),
            ("oseen_here", (n, 3), "float64", True),
            ("oseen_scratch", (16,), "float64", True)]
@@ -130,12 +130,13 @@ def basset_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = BASSE
     pieces = max_pieces(lay, run_steps)
     out = [("basset_blocks", (lay.cap_level + 1, ring_rows(lay), n_beads, 2, 3), "float64",
             False),
-           ("basset_pieces", (pieces, 3), "int64", True),
+           ("basset_pieces", (pieces, 4), "int64", True),
            ("basset_nodes", (3, 2 * pieces), "float64", True),
            ("basset_index", (2 * pieces, 2), "int64", True)]
     if lay.far:
         out += [("basset_far_inside", (terms, n_beads, 3), "float64", False),
-                ("basset_far_outside", (terms, n_beads, 3), "float64", False)]
+                ("basset_far_outside", (terms, n_beads, 3), "float64", False),
+                ("basset_far_factors", (2, terms + 1), "float64", True)]
     return out
 
 
