@@ -259,7 +259,7 @@ class GradedOseen(NamedTuple):
     blocks: Array         # (cap + 1, ring, n, 4, 3) [oseen_blocks]
     past: Array           # (3, n, 3) [oseen_past]: d^hist at the last three evaluations
     past_t: Array         # (3,) [oseen_past_t]: their times (from the run's start)
-    pieces: Array         # (P, 3) int64 [oseen_pieces] scratch: the cover
+    pieces: Array         # (P, 4) int64 [oseen_pieces] scratch: the cover (graded_blocks.cover)
     nodes: Array          # (23, M) [oseen_nodes] scratch: one bead's quadrature nodes, work
     here: Array           # (n, 3) [oseen_here] scratch: the frame positions of the targets
     scratch: Array        # (16,) [oseen_scratch] scratch
@@ -284,7 +284,7 @@ class FarBasset(NamedTuple):
 class GradedBasset(NamedTuple):
     layout: Layout
     blocks: Array         # (cap + 1, ring, n, 2, 3) [basset_blocks]
-    pieces: Array         # (P, 3) int64 [basset_pieces] scratch
+    pieces: Array         # (P, 4) int64 [basset_pieces] scratch: the cover
     nodes: Array          # (3, 2P) [basset_nodes] scratch: lag, weight, offset of the block nodes
     index: Array          # (2P, 2) int64 [basset_index] scratch: level and ring slot of each node
     far: Optional         # FarBasset or None

@@ -107,10 +107,10 @@ def push_derivative(n, h, samples, blocks, lay):
 @njit
 def cover(n, lo, lay, out):
     """out[k] = (level, first interval, end, ring slot) of the pieces covering the intervals
-    [lo, n - 1), newest first; level 0 is the fine zone as one piece (slot 0: unused). A piece whose first interval is below lo is
-    the straddling block: only its part [lo, end) is in the cover. The slots of one level's
-    consecutive blocks count down (one integer division per level, not per piece). Returns the
-    number of pieces."""
+    [lo, n - 1), newest first; level 0 is the fine zone as one piece (slot 0: unused). A
+    piece whose first interval is below lo is the straddling block: only its part [lo, end)
+    is in the cover. The slots of one level's consecutive blocks count down (one integer
+    division per level, not per piece). Returns the number of pieces."""
     e = n - 1
     if e <= lo:
         return 0

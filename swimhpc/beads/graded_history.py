@@ -398,7 +398,6 @@ def _nodes_of(j, n, tau, h, nu, lo, count, pieces, samples, frame, blocks, lay, 
                          s, 0.5 * h, two_nu)
                     q += 1
             continue
-        size = 1 << level
         if first < lo:
             _straddle(lo, end, h, samples, j, gm, gs)
             _straddle(lo, end, h, frame, j, xm, xs)

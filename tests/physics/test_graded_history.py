@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pytest
 
-from swimhpc.beads import graded_blocks as gb
 from swimhpc.beads import graded_history as gh
 from swimhpc.beads import graded_layout as gl
 from swimhpc.beads import history_reference as ref
