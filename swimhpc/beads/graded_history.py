@@ -60,7 +60,7 @@ import numpy as np
 from swimhpc.beads import graded_blocks as gb
 from swimhpc.beads.arguments import FarBasset, FarOseen, GradedBasset, GradedOseen, Layout
 from swimhpc.beads import kernel_tables as kt
-from swimhpc.beads.graded_layout import BASSET_FAR_TERMS, FAR_TERMS, MOMENTS
+from swimhpc.beads.graded_layout import FAR_TERMS, MOMENTS, basset_far_terms
 from swimhpc.compiled import njit
 
 #: moment layout of the far-zone accumulators (graded_layout.MOMENTS = 30): G (3), xi_c G_b
@@ -945,13 +945,14 @@ def far_oseen(lay: Layout, buf: dict, dt: float, t_end: float, nu: float, r_max:
     return far, err
 
 
-def far_basset(lay: Layout, buf: dict, dt: float, t_end: float,
-               terms: int = BASSET_FAR_TERMS):
-    """(FarBasset or None, fit error) on the buffers ``buf``."""
+def far_basset(lay: Layout, buf: dict, dt: float, t_end: float):
+    """(FarBasset or None, fit error) on the buffers ``buf`` (graded_layout.basset_buffers of
+    the same layout and run: basset_far_terms exponentials)."""
     from swimhpc.beads import history
 
     if lay.far == 0:
         return None, 0.0
+    terms = basset_far_terms(lay, int(round(t_end / dt)))
     start = lay.far * dt
     lam, c, err = history.far_basset_exponentials(start, max(t_end, 2.0 * start), terms)
     far = FarBasset(decay=np.exp(-lam * dt), weight=c * -np.expm1(-lam * dt) / lam, rates=lam,

@@ -72,12 +72,15 @@ FAR_TERMS = 14
 EVAL_FRACTION = 1.0 / 400.0
 #: the Basset memory's own cover: its kernel s^(-1/2) has no length scale to resolve (no
 #: separation), so its far zone -- exponentials, exact in the slip -- starts at BASSET_FAR
-#: intervals, after the fine zone and blocks of 2, 4 and 8 (cap level 3); BASSET_FAR_TERMS
-#: exponentials fit s^(-1/2) on [64 h, t_end] to 3.4e-8 at dt = 2.5e-4 and 60 periods of
-#: 0.4 (the fit error is in the protocol as graded_basset_fit)
+#: intervals, after the fine zone and blocks of 2, 4 and 8 (cap level 3). The exponentials
+#: fit s^(-1/2) on [64 h, t_end]: BASSET_TERMS_PER_DECADE per decade of t_end / (64 h), at
+#: least BASSET_FAR_TERMS, at most 48 (:func:`basset_far_terms`): 24 fit to 3.4e-8 at
+#: dt = 2.5e-4 and 60 periods of 0.4 (3.2 decades), 35 to 1.1e-9 over 4.6 decades, 42 to
+#: 4.6e-10 over 5.6 (the fit error is in the protocol as graded_basset_fit)
 BASSET_CAP_LEVEL = 3
 BASSET_FAR = 64
 BASSET_FAR_TERMS = 24
+BASSET_TERMS_PER_DECADE = 7.5
 
 
 def layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:
@@ -89,6 +92,14 @@ def basset_layout_for(dt: float, period: float, window_steps: int, run_steps: in
     return layout_in_steps(max(1, int(round(period / dt))), window_steps, run_steps,
                            fine=FINE, per_level=PER_LEVEL, cap_level=BASSET_CAP_LEVEL,
                            far=BASSET_FAR)
+
+
+def basset_far_terms(lay: Layout, run_steps: int) -> int:
+    """Exponentials of the Basset far zone for lags [lay.far h, run_steps h]."""
+    if lay.far == 0:
+        return BASSET_FAR_TERMS
+    decades = math.log10(max(run_steps, 2 * lay.far) / lay.far)
+    return int(min(48, max(BASSET_FAR_TERMS, math.ceil(BASSET_TERMS_PER_DECADE * decades))))
 
 
 def evaluation_every(dt: float, period: float) -> int:
@@ -125,9 +136,11 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
     return out
 
 
-def basset_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = BASSET_FAR_TERMS):
-    """As :func:`oseen_buffers` for the Basset memory (slip samples: ``basset_history``)."""
+def basset_buffers(lay: Layout, n_beads: int, run_steps: int):
+    """As :func:`oseen_buffers` for the Basset memory (slip samples: ``basset_history``); the
+    far zone's exponentials: :func:`basset_far_terms`."""
     pieces = max_pieces(lay, run_steps)
+    terms = basset_far_terms(lay, run_steps)
     out = [("basset_blocks", (lay.cap_level + 1, ring_rows(lay), n_beads, 2, 3), "float64",
             False),
            ("basset_pieces", (pieces, 4), "int64", True),

@@ -150,8 +150,9 @@ def oseen_every_stage(scene) -> bool:
     shorter than the run, with its tail model) or every ``graded_layout.evaluation_every``
     steps and extrapolated quadratically in between (the whole history). Measured
     (benchmarks/beads_graded.py extrapolation): with the whole history the extrapolation
-    moves v_n by at most 5e-6 v_s (dt = 1e-3 to 2.5e-4, both retarded separations); with a
-    0.5 T window and its tail model by 4.6e-3 v_s, so a tail keeps every stage."""
+    moves v_n by at most 5e-6 v_s at U/v_s <= 250 and 8.6e-5 v_s at 500 (dt = 1e-3 to
+    2.5e-4, both retarded separations); with a 0.5 T window and its tail model by 4.6e-3 v_s,
+    so a tail keeps every stage."""
     if EVERY_STAGE is not None:
         return bool(EVERY_STAGE)
     return declare.graded_oseen_every_stage(scene)
