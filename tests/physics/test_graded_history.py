@@ -246,3 +246,22 @@ def test_graded_basset_matches_the_reference(window, cover):
     err = np.abs(out - expected).max() / np.abs(expected).max()
     print(f"graded Basset, {cover} cover, window {window}: {err:.1e}")
     assert err < 1e-4
+
+
+@pytest.mark.parametrize("dt, t_end", [(2.5e-4, 24.0), (1e-3, 16.0), (1e-5, 24.0),
+                                       (1e-5, 240.0)])
+def test_the_basset_far_fit_keeps_its_accuracy_for_long_runs(dt, t_end):
+    """The Basset far zone's exponentials on [64 h, t_end] (graded_layout.basset_far_terms,
+    7.5 per decade, 24 to 48): the fit's max relative error stays below 1e-7 from the
+    paper's protocol (3.2 decades: 3.4e-8) to dt = 1e-5 over 600 periods (6.6 decades,
+    measured 4.6e-10 with 42 terms over 5.6); with a fixed 24 terms the last two cases fit
+    to 5.6e-6 and 5.8e-5."""
+    from swimhpc.beads import history
+
+    run_steps = int(round(t_end / dt))
+    lay = gl.basset_layout_for(dt, T, run_steps + 1, run_steps)
+    terms = gl.basset_far_terms(lay, run_steps)
+    assert gl.BASSET_FAR_TERMS <= terms <= 48
+    _, _, err = history.far_basset_exponentials(lay.far * dt, t_end, terms)
+    print(f"dt {dt}, t_end {t_end}: {terms} terms, fit {err:.1e}")
+    assert err < 1e-7
