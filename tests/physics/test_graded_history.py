@@ -253,9 +253,9 @@ def test_graded_basset_matches_the_reference(window, cover):
 def test_the_basset_far_fit_keeps_its_accuracy_for_long_runs(dt, t_end):
     """The Basset far zone's exponentials on [64 h, t_end] (graded_layout.basset_far_terms,
     7.5 per decade, 24 to 48): the fit's max relative error stays below 1e-7 from the
-    paper's protocol (3.2 decades: 3.4e-8) to dt = 1e-5 over 600 periods (6.6 decades,
-    measured 4.6e-10 with 42 terms over 5.6); with a fixed 24 terms the last two cases fit
-    to 5.6e-6 and 5.8e-5."""
+    paper's protocol (3.2 decades, 24 terms: 3.4e-8) to dt = 1e-5 over 600 periods
+    (5.6 decades, 42 terms: 4.6e-10); with a fixed 24 terms the last two cases fit to
+    5.6e-6 and 5.8e-5 (the test then fails)."""
     from swimhpc.beads import history
 
     run_steps = int(round(t_end / dt))
