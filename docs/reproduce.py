@@ -48,7 +48,8 @@ REDUCED = [
     "fig10b_k2000_ci", "fig10b_k8000_ci",
     # issue 12: the reference model with the graded whole history at the paper's dt = 2.5e-4,
     # 40 periods (each file brackets one rise threshold)
-    *GRADED_FIG3B, "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
+    *GRADED_FIG3B, "fig3b_hydro_graded_ci", "fig3b_basset_graded_ci",
+    "fig3b_separation_graded_ci", "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
     "fig5_k15000_graded_ci", "fig5_k30000_graded_ci", "fig5_k60000_graded_ci",
     "fig10b_k8000_graded_ci", "fig10b_k2000_graded_ci",
@@ -257,6 +258,19 @@ def main(argv=None):
         paper.line_figure(FIG / "fig3b_graded.png", curves, "U / v_s (own v_s)", "v_n / v_s",
                           "Fig. 3b near the rise: graded whole history, dt 2.5e-4, 40 periods",
                           logx=True, vlines=[(160, "paper up/15"), (210, "paper up/5")])
+
+    # ---- Fig. 3b: effect variants with the graded whole history (issue 12) --------------
+    # v_n/v_s with the v_s of fig3b_graded_up15_written_ci (the same numerics); keyed as the
+    # reduced ones, value@U/v_s with U/v_s in the paper's 0.031
+    vs_g = known("fig3b_graded_up15_written").get("v_s_40periods")
+    for tag, ax in (("basset", "basset"), ("hydro", "hydrodynamics"),
+                    ("separation", "separation")):
+        rs = rows(f"fig3b_{tag}_graded_ci")
+        if rs and vs_g:
+            R[f"fig3b_graded_variant_{tag}"] = {
+                f"{r[ax]}@U/v_s={r['U'] / 0.031:.0f}": r["v_n"] / vs_g
+                for r in rs if r["status"] == "ok"}
+            R[f"cost_fig3b_{tag}_graded_ci"] = cost(f"fig3b_{tag}_graded_ci")
 
     # ---- Fig. 4d ------------------------------------------------------------------------
     vs15 = R.get("sed_up15_dynamic-oseen", {}).get("v_s", PAPER["v_s15"])
