@@ -50,6 +50,7 @@ REDUCED = [
     # 40 periods (each file brackets one rise threshold)
     *GRADED_FIG3B, "fig3b_hydro_graded_ci", "fig3b_basset_graded_ci",
     "fig3b_separation_graded_ci", "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
+    "phase_ring_U_eps_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
     "fig5_k15000_graded_ci", "fig5_k30000_graded_ci", "fig5_k60000_graded_ci",
     "fig10b_k8000_graded_ci", "fig10b_k2000_graded_ci",
@@ -569,6 +570,24 @@ def main(argv=None):
         R["phase_ring_eps_threshold_per_U"] = {f"{u:g}": paper.rise_threshold(cube.eps.values, cube.v_n.sel(U=u).values, log=False)
                                                for u in cube.U.values}
         R["cost_phase_ring_U_eps_ci"] = cost("phase_ring_U_eps_ci")
+    # the ring over U x eps with the graded whole history (issue 12), v_n/v_s with the ring's
+    # graded v_s (the sedimentation stage of fig9_graded_ci, same numerics)
+    cube = paper.open_cube(RUNS / "phase_ring_U_eps_graded_ci")
+    vs_ring_g = known("fig9_graded").get("v_s_40periods")
+    if cube is not None and vs_ring_g:
+        z = (cube.v_n / vs_ring_g).transpose("eps", "U").values
+        paper.phase_figure(FIG / "phase_ring_U_eps_graded.png", cube.U.values / PAPER["v_s_ring"],
+                           cube.eps.values, z, "U / 0.031", "eps",
+                           "Ring: v_n / v_s over U x eps (graded, dt 2.5e-4, 40 T; zero contour)",
+                           zlabel="v_n / v_s (ring, graded)", logx=True)
+        R["phase_ring_U_eps_graded_rise"] = {
+            f"{u:g}": paper.rise_threshold(cube.eps.values, cube.v_n.sel(U=u).values, log=False)
+            for u in cube.U.values}
+        R["phase_ring_U_eps_graded_v_n_over_v_s"] = {
+            f"U={u:g}": dict(zip(map(str, cube.eps.values.tolist()),
+                                 (cube.v_n.sel(U=u).values / vs_ring_g).tolist()))
+            for u in cube.U.values}
+        R["cost_phase_ring_U_eps_graded_ci"] = cost("phase_ring_U_eps_graded_ci")
     for name, ydim, ylab in (("phase_tetra_U_rho", "rho_over_rho_f", "rho / rho_f"),
                              ("phase_tetra_U_rho_graded", "rho_over_rho_f", "rho / rho_f"),
                              ("phase_tetra_U_T", "T_over_tau_k", "T / tau_k")):
