@@ -243,7 +243,7 @@ class FarOseen(NamedTuple):
     centre: Array         # (n, 3) [oseen_far_centre]: sum of the frame positions of the last period
     moments: Array        # (n, 30, K) [oseen_far_moments] scratch: recentred moments
     centres: Array        # (n, 3) [oseen_far_centres] scratch: the expansion points
-    work: Array           # (64,) [oseen_far_work] scratch
+    work: Array           # (64 + K,) [oseen_far_work] scratch (the push's weights from 64)
     cf: Array             # (6, K) [oseen_far_cf] scratch: coefficients at the pair's u
     m0: Array             # (2, 3) [oseen_far_m0] scratch
     m1: Array             # (3, 3, 3) [oseen_far_m1] scratch

@@ -182,23 +182,11 @@ def _interval_moments(samples, frame, m, j, out):
 
 
 @njit
-def _feed(acc, far, samples, frame, m, lag_end, sign, tmp):
-    """acc[k] += sign w_k(m) (moments of interval m), w_k = int over the interval of
-    e^{-lambda_k (s - S0)} ds, lag_end the lag of the interval's newer end (t - t_(m+1))."""
-    nb = samples.shape[1]
-    for j in range(nb):
-        _interval_moments(samples, frame, m, j, tmp)
-        for k in range(far.rates.shape[0]):
-            w = sign * far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start))
-            for e in range(MOMENTS):
-                acc[k, j, e] += w * tmp[e]
-
-
-@njit
-def _feed_range(acc, far, samples, frame, first, end, lag_end, tmp, fk):
-    """_feed of the intervals [first, end) into acc, lag_end the newer-end lag of interval
-    end - 1; the weights by the recurrence w_k(m - 1) = w_k(m) e^{-lambda_k h} (one exp per
-    exponential, not per interval)."""
+def _feed(acc, far, samples, frame, first, end, lag_end, tmp, fk):
+    """acc[k] += w_k(m) (moments of interval m) for the intervals m in [first, end), w_k(m) =
+    int over interval m of e^{-lambda_k (s - S0)} ds, lag_end the lag of the newer end of
+    interval end - 1 (t - t_end); older intervals by the recurrence w_k(m - 1) = w_k(m)
+    e^{-lambda_k h} (one exp per exponential, not per interval)."""
     nb = samples.shape[1]
     K = far.rates.shape[0]
     for k in range(K):
@@ -234,13 +222,13 @@ def _push_far(n, h, samples, frame, lay, far):
                 for q in range(MOMENTS):
                     far.outside[k, j, q] *= e
     tmp = far.work[16:16 + MOMENTS]
-    fk = far.work[0:16]
+    fk = far.work[64:]
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
     if new > old:
-        _feed_range(far.inside, far, samples, frame, old, new, (n - new) * h, tmp, fk)
+        _feed(far.inside, far, samples, frame, old, new, (n - new) * h, tmp, fk)
     if m_out >= 0 and m_out < new:
-        _feed(far.outside, far, samples, frame, m_out, (n - m_out - 1) * h, 1.0, tmp)
+        _feed(far.outside, far, samples, frame, m_out, m_out + 1, (n - m_out - 1) * h, tmp, fk)
     s = n % L
     for j in range(nb):
         for d in range(3):
@@ -929,9 +917,6 @@ def far_oseen(lay: Layout, buf: dict, dt: float, t_end: float, nu: float, r_max:
 
     if lay.far == 0:
         return None, 0.0
-    if terms > 16:
-        raise ValueError(f"far-zone terms = {terms}: at most 16 (the push keeps its weights "
-                         "in oseen_far_work[0:16])")
     start = lay.far * dt
     lam, coef, du, err = history.far_oseen_exponentials(start, max(t_end, 2.0 * start), terms,
                                                         nu, r_max)

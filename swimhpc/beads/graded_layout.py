@@ -128,7 +128,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
                 ("oseen_far_centre", (n, 3), "float64", False),
                 ("oseen_far_moments", (n, MOMENTS, K), "float64", True),
                 ("oseen_far_centres", (n, 3), "float64", True),
-                ("oseen_far_work", (64,), "float64", True),
+                ("oseen_far_work", (64 + K,), "float64", True),
                 ("oseen_far_cf", (6, K), "float64", True),
                 ("oseen_far_m0", (2, 3), "float64", True),
                 ("oseen_far_m1", (3, 3, 3), "float64", True),
