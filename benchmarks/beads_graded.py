@@ -7,6 +7,8 @@ window convergence of the retarded variants.
     python benchmarks/beads_graded.py accuracy      # graded vs window, same window, 40 periods
     python benchmarks/beads_graded.py accuracy --periods 3   # the reduced check of the tests
     python benchmarks/beads_graded.py extrapolation  # Oseen sum at every stage vs extrapolated
+    python benchmarks/beads_graded.py parts         # in-kernel microseconds of each part
+    python benchmarks/beads_graded.py basset-cover  # the Basset cover vs the exact sums
 
 Scenes: the paper's tetrahedron (▲, rho/rho_f = 15, ``pair`` springs) at U = 4.8 and 7.5
 (U/v_s = 160 and 250 with v_s = 0.0300, the 12-period v_s of docs/REPRODUCTION.md) and the
@@ -138,8 +140,10 @@ def cost(args) -> None:
 def extrapolation(args) -> None:
     """v_n with the graded dynamic Oseen sum at every stage against the extrapolated one
     (every ``graded_layout.evaluation_every`` steps), per case, separation, dt and window."""
+    gl.EVAL_FRACTION = args.eval_fraction
     print(f"# every stage vs extrapolated, {args.periods} periods, fit "
-          f"{args.transient}-{args.periods}; load {load()}")
+          f"{args.transient}-{args.periods}, evaluated about every {args.eval_fraction:g} T; "
+          f"load {load()}")
     print(f"{'case':10s} {'separation':18s} {'dt':>8s} {'window':>7s} {'every':>5s} "
           f"{'v_n stages':>12s} {'v_n extrap.':>12s} {'diff/v_s':>9s} {'s':>11s}")
     for case in args.cases:
@@ -165,6 +169,133 @@ def extrapolation(args) -> None:
                     print(f"{case:10s} {sep:18s} {dt:8.2e} {label:>7s} {every:5d} "
                           f"{got[True][0]:12.5e} {got[False][0]:12.5e} {diff:+9.1e} "
                           f"{got[True][1]:5.1f}/{got[False][1]:5.1f}", flush=True)
+
+
+def parts(args) -> None:
+    """In-kernel microseconds of each part of a graded step (▲ U/v_s = 250, retarded, the
+    paper's dt = 2.5e-4, the whole history), each called in a compiled loop on the state after
+    10 T: the dynamic Oseen sum (one evaluation) and its node assembly (all beads), far zone
+    and pair sums (ns per node and pair), the Basset sum (one stage), the pushes of one step
+    (the far zone's also at a step where a cap block enters it)."""
+    import numba
+    import numpy as np
+
+    from swimhpc.beads import graded_blocks as gb
+    from swimhpc.beads import graded_history as gh
+
+    dt, T = 2.5e-4, 0.4
+    spp = int(round(T / dt))
+    sc = scene("tetra250", **{"numerics.dt": dt, "numerics.periods": 11,
+                              "numerics.transient_periods": 1, "numerics.history": "graded",
+                              "model.oseen_separation": "retarded",
+                              "numerics.history_window": 11.0})
+    run = R.Run(sc)
+    run.advance(10 * spp)
+    n = run.step
+    state, _, _, eff, _ = run.args
+    b, o = eff.basset, eff.oseen
+    gbas, gos = b.graded, o.graded
+    out, tail = np.zeros((4, 3)), np.zeros((4, 3))
+    lay = gos.layout
+    fb = gb.far_boundary(n, lay)
+    count = gb.cover(n, fb, lay, gos.pieces)
+    nq = gh._nodes_of(0, n, 0.0, dt, o.nu, fb, count, gos.pieces, o.samples, gos.frame,
+                      gos.blocks, lay, gos.current, gos.here, gos.nodes, gos.scratch)
+    def enters(m):  # a cap block enters the far zone at the push of step m
+        return gb.far_boundary(m + 1, lay) > gb.far_boundary(m, lay)
+
+    span = range(n, n + 2 * (1 << lay.cap_level))
+    crossing = next(m for m in span if enters(m))
+    plain = next(m for m in span if not enters(m))
+
+    @numba.njit
+    def oseen(reps, n, o, g, pos, tail, out):
+        for _ in range(reps):
+            gh.oseen_sum(n, 0.0, False, dt, 0.0, o.nu, o.rho_f, pos, o.samples, g, 0.0, tail,
+                         out)
+
+    @numba.njit
+    def nodes(reps, n, o, g, fb, count):
+        for _ in range(reps):
+            for j in range(4):
+                gh._nodes_of(j, n, 0.0, dt, o.nu, fb, count, g.pieces, o.samples, g.frame,
+                             g.blocks, g.layout, g.current, g.here, g.nodes, g.scratch)
+
+    @numba.njit
+    def pairs(reps, g, nq):
+        for _ in range(reps):
+            gh._pair_nodes(0.1, 0.2, 0.3, g.nodes, nq, g.table[0], g.table[1])
+
+    @numba.njit
+    def far(reps, n, g, out):
+        for _ in range(reps):
+            gh._far_sum(g.far, g.far.decay, min(n, g.layout.period), g.here, g.current, out,
+                        1.0)
+
+    @numba.njit
+    def basset(reps, n, b, g, tau, after, tail, out):
+        for _ in range(reps):
+            gh.basset_sum(n, tau, after, dt, b.samples, b.initial_slip, g, 0.0, tail, out)
+
+    @numba.njit
+    def push_far(reps, m, o, g):
+        for _ in range(reps):
+            gh._push_far(m, dt, o.samples, g.frame, g.layout, g.far)
+
+    @numba.njit
+    def push_basset(reps, m, b, g):
+        for _ in range(reps):
+            gh.push_basset(m, dt, b.samples, g)
+
+    def us(f, *a):
+        f(1, *a)
+        t0 = time.perf_counter()
+        f(args.reps, *a)
+        return (time.perf_counter() - t0) / args.reps * 1e6
+
+    # the pushes (last: they change the accumulators) repeat one step
+    print(f"# in-kernel µs, ▲ U/v_s = 250, retarded, dt = {dt}, whole history, after 10 T "
+          f"(step {n}); {args.reps} calls each; load {load()} ({bc.machine()})")
+    print(f"dynamic Oseen sum, one evaluation   {us(oseen, n, o, gos, state.positions, tail, out):8.2f}")
+    print(f"  node assembly, all 4 beads        {us(nodes, n, o, gos, fb, count):8.2f}  ({nq} nodes per bead)")
+    print(f"  far zone                          {us(far, n, gos, out):8.2f}")
+    pair = us(pairs, gos, nq)
+    print(f"  one pair                          {pair:8.2f}  ({pair / nq * 1e3:.1f} ns per node)")
+    print(f"Basset sum, stage 0 / later stage   {us(basset, n, b, gbas, 0.0, False, tail, out):8.2f} / "
+          f"{us(basset, n, b, gbas, 0.5 * dt, True, tail, out):.2f}")
+    print(f"far-zone push, a step / a crossing  {us(push_far, plain, o, gos):8.2f} / "
+          f"{us(push_far, crossing, o, gos):.2f}  (a cap block of {1 << lay.cap_level} intervals "
+          "enters every that many steps)")
+    print(f"Basset push, one step               {us(push_basset, plain, b, gbas):8.2f}")
+
+
+def basset_cover(args) -> None:
+    """The Basset memory's own cover (far zone from graded_layout.BASSET_FAR intervals)
+    against the dynamic Oseen cover and against the same cover without a far zone, ▲
+    U/v_s = 250, retarded, dt = 1e-3, 3 periods (fit 1-3): v_n minus the exact scheme's
+    (``window`` for a 0.5 T window, ``full`` for the whole history), in v_s."""
+    from swimhpc.beads import declare
+
+    own = declare.graded_cover
+    print(f"# Basset covers, ▲ U/v_s = 250, retarded, dt = 1e-3, 3 periods, fit 1-3; "
+          f"load {load()}")
+    print(f"{'window':>7s} {'exact':>6s} {'v_n exact':>12s} {'cover':>28s} {'v_n':>12s} "
+          f"{'diff/v_s':>9s}")
+    for window, exact in ((0.5, "window"), (3.0, "full")):
+        over = {"numerics.dt": 1e-3, "numerics.periods": 3, "numerics.transient_periods": 1,
+                "model.oseen_separation": "retarded", "numerics.history_window": window}
+        ref = simulate(scene("tetra250", **over, **{"numerics.history": exact}))[0]
+        far = gl.BASSET_FAR
+        for label in ("its own (the solver's)", "own, no far zone", "the dynamic Oseen one"):
+            if label == "the dynamic Oseen one":
+                declare.graded_cover = lambda sc, which="oseen": own(sc, "oseen")
+            gl.BASSET_FAR = 0 if label == "own, no far zone" else far
+            try:
+                got = simulate(scene("tetra250", **over, **{"numerics.history": "graded"}))[0]
+            finally:
+                declare.graded_cover, gl.BASSET_FAR = own, far
+            print(f"{window:7g} {exact:>6s} {ref:12.5e} {label:>28s} {got:12.5e} "
+                  f"{(got - ref) / V_S:+9.1e}", flush=True)
 
 
 def convergence(args) -> None:
@@ -242,6 +373,11 @@ def main(argv=None) -> None:
                    help="windows in periods; 0 = the whole run")
     x.add_argument("--cases", nargs="+", default=["tetra250", "tetra160"])
     x.add_argument("--separations", nargs="+", default=["retarded", "retarded-comoving"])
+    x.add_argument("--eval-fraction", type=float, default=gl.EVAL_FRACTION,
+                   help="evaluate the Oseen sum about every this many periods")
+    p = sub.add_parser("parts")
+    p.add_argument("--reps", type=int, default=2000)
+    sub.add_parser("basset-cover")
     a = sub.add_parser("accuracy")
     a.add_argument("--dt", type=float, default=1e-3)
     a.add_argument("--periods", type=int, default=40)
@@ -253,7 +389,8 @@ def main(argv=None) -> None:
     a.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     {"cost": cost, "convergence": convergence, "accuracy": accuracy,
-     "extrapolation": extrapolation}[args.what](args)
+     "extrapolation": extrapolation, "parts": parts,
+     "basset-cover": basset_cover}[args.what](args)
 
 
 if __name__ == "__main__":

@@ -424,8 +424,9 @@ def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
     the tables psi_p, psi_q (kernel_tables; the potential dipole beyond FAR_Y). Three passes
     over the rows WORK.. of ``nodes``: separations and table positions (square roots and
     divisions, vectorised), the table gathers (scalar loads: the compiler does not vectorise
-    gathers on this machine), the cubic interpolation and the sum (vectorised); 13 ns per
-    node and pair against 19 for the single scalar loop (benchmarks/RESULTS.md)."""
+    gathers on this machine), the cubic interpolation and the sum (vectorised): 11 ns per
+    node and pair in-kernel (benchmarks/beads_graded.py parts); called from Python 13-15
+    against 19-22 for the single scalar loop (benchmarks/RESULTS.md)."""
     sc = kt.POINTS / kt.FAR_Y
     top = kt.POINTS - 0.5
     for q in range(count):

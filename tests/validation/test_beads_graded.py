@@ -15,8 +15,9 @@ its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
   cover (far zone from 64 intervals) it was 7e-5 and 2.3e-4; with the whole history the new
   cover is as close to ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an
   independent quadrature the two covers agree to 1e-4 with and without a window
-  (tests/physics/test_graded_history.py). Why the window moved the solver's difference is
-  not understood (docs/beads.md, "The graded scheme");
+  (tests/physics/test_graded_history.py); `benchmarks/beads_graded.py basset-cover` prints the
+  solver-level figures. Why the window moved the solver's difference is not understood
+  (docs/beads.md, "The graded scheme");
 * slow: every case, 40 periods (fit 10-40; the ring 20, fit 5-20), a 1 T window (the window
   sums cost 3-15 min each here). Measured: benchmarks/RESULTS.md, "Graded history of the
   retarded kernels".
