@@ -50,7 +50,7 @@ REDUCED = [
     # 40 periods (each file brackets one rise threshold)
     *GRADED_FIG3B, "fig3b_hydro_graded_ci", "fig3b_basset_graded_ci",
     "fig3b_separation_graded_ci", "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
-    "phase_ring_U_eps_graded_ci",
+    "phase_ring_U_eps_graded_ci", "phase_tetra_U_T_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
     "fig5_k15000_graded_ci", "fig5_k30000_graded_ci", "fig5_k60000_graded_ci",
     "fig10b_k8000_graded_ci", "fig10b_k2000_graded_ci",
@@ -590,14 +590,15 @@ def main(argv=None):
         R["cost_phase_ring_U_eps_graded_ci"] = cost("phase_ring_U_eps_graded_ci")
     for name, ydim, ylab in (("phase_tetra_U_rho", "rho_over_rho_f", "rho / rho_f"),
                              ("phase_tetra_U_rho_graded", "rho_over_rho_f", "rho / rho_f"),
-                             ("phase_tetra_U_T", "T_over_tau_k", "T / tau_k")):
+                             ("phase_tetra_U_T", "T_over_tau_k", "T / tau_k"),
+                             ("phase_tetra_U_T_graded", "T_over_tau_k", "T / tau_k")):
         cube = paper.open_cube(RUNS / f"{name}_ci")
         if cube is None:
             continue
         z = cube.v_n_over_v_s.transpose(ydim, "U_over_v_s").values
         paper.phase_figure(FIG / f"{name}.png", cube.U_over_v_s.values, cube[ydim].values, z,
                            "U / v_s", ylab, f"Tetrahedron up: v_n / v_s over U/v_s x {ylab}"
-                           + (" (graded, dt 2.5e-4, 40 T)" if name.endswith("graded") else ""),
+                           + (" (graded, dt 2.5e-4, >= 40 T)" if name.endswith("graded") else ""),
                            logx=True, logy=True)
         R[f"{name}_rise"] = {f"{v:g}": paper.rise_threshold(cube.U_over_v_s.values,
                                                             cube.v_n_over_v_s.sel({ydim: v}).values, log=True)
