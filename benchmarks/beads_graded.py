@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -43,10 +44,16 @@ CASES = {
                                      "model.spring_convention": "pair"}),
     "tetra500": ("tetrahedron_up", {"shaking.amplitude": 500 * V_S,
                                      "model.spring_convention": "pair"}),
+    # T/tau_k = 10 (T = 0.3171): at T = 0.4 the beads overlap at U/v_s = 1000
+    "tetra1000": ("tetrahedron_up", {"shaking.amplitude": 1000 * V_S,
+                                      "shaking.period": 0.3170661838,
+                                      "model.spring_convention": "pair"}),
     "ring": ("ring", {"shaking.amplitude": 5.1, "shaking.asymmetry": 1.0}),
+    "ring20": ("ring", {"shaking.amplitude": 20.0, "shaking.asymmetry": 0.8}),
 }
 #: the v_s each case's v_n difference is measured in
-UNIT = {"tetra160": V_S, "tetra250": V_S, "tetra500": V_S, "ring": V_S_RING}
+UNIT = {"tetra160": V_S, "tetra250": V_S, "tetra500": V_S, "tetra1000": V_S, "ring": V_S_RING,
+        "ring20": V_S_RING}
 
 
 def scene(case: str, **over):
@@ -88,9 +95,9 @@ def load() -> str:
 def cost(args) -> None:
     """Per-step cost at the paper's dt = 2.5e-4 on ▲ U/v_s = 250 (dynamic Oseen + Basset):
     current separation with the exponential scheme (the baseline), the graded scheme with the
-    retarded separations and windows 1, 2, 4, 8 T (a tail model: the dynamic Oseen sum at every
-    stage) and the whole run (the default: evaluated every ``evaluation_every`` steps and
-    extrapolated; and forced to every stage, what the extrapolation saves), the exact window
+    retarded separations, windows 1, 2, 4, 8 T (with a tail model) and the whole run (the
+    dynamic Oseen sum evaluated every ``evaluation_every`` steps and extrapolated, the default;
+    the whole run also forced to every stage, what the extrapolation saves), the exact window
     scheme at 1 T. Measured over ``--measure`` periods after 9 T (every window filled; the
     window scheme after 2 T, over 1/20 of that)."""
     dt, T = args.dt, 0.4
@@ -171,6 +178,41 @@ def extrapolation(args) -> None:
                           f"{got[True][1]:5.1f}/{got[False][1]:5.1f}", flush=True)
 
 
+def far_zone(args) -> None:
+    """v_n of the lab-frame reference (retarded, the whole history) with the dynamic Oseen far
+    zone from 4 T, from where graded_layout.far_periods puts it (the default) and without a
+    far zone (blocks over the whole history), per case and dt; differences to the last in v_s."""
+    from swimhpc.beads import declare
+
+    print(f"# far zone of the lab frame, {args.periods} periods, fit {args.transient}-"
+          f"{args.periods}; load {load()}")
+    print(f"{'case':10s} {'dt':>8s} {'far zone':>16s} {'v_n':>12s} {'diff/v_s':>9s} {'s':>6s}")
+    saved = gl.FAR_PERIODS, gl.FAR_EXPANSION
+    for case in args.cases:
+        for dt in args.dts:
+            sc = scene(case, **{"numerics.dt": dt, "numerics.periods": args.periods,
+                                "numerics.transient_periods": args.transient,
+                                "numerics.history": "graded",
+                                "numerics.history_window": float(args.periods),
+                                "model.oseen_separation": "retarded"})
+            got = []
+            for label, periods, expansion in (("from 4 T", 4.0, math.inf),
+                                              ("default", *saved), ("none", 0.0, math.inf)):
+                gl.FAR_PERIODS, gl.FAR_EXPANSION = periods, expansion
+                try:
+                    start = declare.graded_cover(sc).far * dt / sc.shaking["period"]
+                    v, sec = simulate(sc)
+                except R.UnstableRun as exc:
+                    v, sec = math.nan, math.nan
+                    print(f"{case} {label}: unstable ({exc})")
+                finally:
+                    gl.FAR_PERIODS, gl.FAR_EXPANSION = saved
+                got.append((f"{label} ({start:.1f} T)" if start else label, v, sec))
+            for label, v, sec in got:
+                print(f"{case:10s} {dt:8.2e} {label:>16s} {v:12.5e} "
+                      f"{(v - got[-1][1]) / UNIT[case]:+9.1e} {sec:6.1f}", flush=True)
+
+
 def parts(args) -> None:
     """In-kernel microseconds of each part of a graded step (▲ U/v_s = 250, retarded, the
     paper's dt = 2.5e-4, the whole history), each called in a compiled loop on the state after
@@ -187,8 +229,8 @@ def parts(args) -> None:
     spp = int(round(T / dt))
     sc = scene("tetra250", **{"numerics.dt": dt, "numerics.periods": 11,
                               "numerics.transient_periods": 1, "numerics.history": "graded",
-                              "model.oseen_separation": "retarded",
-                              "numerics.history_window": 11.0})
+                              "model.oseen_separation": args.separation,
+                              "numerics.history_window": args.window or 11.0})
     run = R.Run(sc)
     run.advance(10 * spp)
     n = run.step
@@ -197,7 +239,7 @@ def parts(args) -> None:
     gbas, gos = b.graded, o.graded
     out, tail = np.zeros((4, 3)), np.zeros((4, 3))
     lay = gos.layout
-    fb = gb.far_boundary(n, lay)
+    fb = max(gb.far_boundary(n, lay), n - 1 - lay.window)
     count = gb.cover(n, fb, lay, gos.pieces)
     nq = gh._nodes_of(0, n, 0.0, dt, o.nu, fb, count, gos.pieces, o.samples, gos.frame,
                       gos.blocks, lay, gos.current, gos.here, gos.nodes, gos.scratch)
@@ -205,7 +247,7 @@ def parts(args) -> None:
         return gb.far_boundary(m + 1, lay) > gb.far_boundary(m, lay)
 
     span = range(n, n + 2 * (1 << lay.cap_level))
-    crossing = next(m for m in span if enters(m))
+    crossing = next((m for m in span if enters(m)), None)  # None: no far zone
     plain = next(m for m in span if not enters(m))
 
     @numba.njit
@@ -243,6 +285,12 @@ def parts(args) -> None:
             gh._push_far(m, dt, o.samples, g.frame, g.layout, g.far)
 
     @numba.njit
+    def stage_tail(reps, n, o, g, pos, tail_count, tail, out):
+        for _ in range(reps):
+            gh._stage_tail(n, 0.5 * dt, dt, 0.0, o.nu, o.rho_f, pos, o.samples, g, tail_count,
+                           tail, out)
+
+    @numba.njit
     def push_basset(reps, m, b, g):
         for _ in range(reps):
             gh.push_basset(m, dt, b.samples, g)
@@ -254,19 +302,26 @@ def parts(args) -> None:
         return (time.perf_counter() - t0) / args.reps * 1e6
 
     # the pushes (last: they change the accumulators) repeat one step
-    print(f"# in-kernel µs, ▲ U/v_s = 250, retarded, dt = {dt}, whole history, after 10 T "
+    what = f"a {args.window:g} T window" if args.window else "whole history"
+    print(f"# in-kernel µs, ▲ U/v_s = 250, {args.separation}, dt = {dt}, {what}, after 10 T "
           f"(step {n}); {args.reps} calls each; load {load()} ({bc.machine()})")
     print(f"dynamic Oseen sum, one evaluation   {us(oseen, n, o, gos, state.positions, tail, out):8.2f}")
     print(f"  node assembly, all 4 beads        {us(nodes, n, o, gos, fb, count):8.2f}  ({nq} nodes per bead)")
-    print(f"  far zone                          {us(far, n, gos, out):8.2f}")
+    if gos.far is not None:
+        print(f"  far zone                          {us(far, n, gos, out):8.2f}")
     pair = us(pairs, gos, nq)
     print(f"  one pair                          {pair:8.2f}  ({pair / nq * 1e3:.1f} ns per node)")
     print(f"Basset sum, stage 0 / later stage   {us(basset, n, b, gbas, 0.0, False, tail, out):8.2f} / "
           f"{us(basset, n, b, gbas, 0.5 * dt, True, tail, out):.2f}")
-    print(f"far-zone push, a step / a crossing  {us(push_far, plain, o, gos):8.2f} / "
-          f"{us(push_far, crossing, o, gos):.2f}  (a cap block of {1 << lay.cap_level} intervals "
-          "enters every that many steps)")
+    if gos.far is not None:
+        print(f"far-zone push, a step / a crossing  {us(push_far, plain, o, gos):8.2f} / "
+              f"{us(push_far, crossing, o, gos):.2f}  (a cap block of {1 << lay.cap_level} "
+              "intervals enters every that many steps)")
     print(f"Basset push, one step               {us(push_basset, plain, b, gbas):8.2f}")
+    if args.window:
+        w = eff.window
+        print(f"window edge and tail, one stage     "
+              f"{us(stage_tail, n, o, gos, state.positions, w.tail[0, 0, 0], w.tail[2], out):8.2f}")
 
 
 def basset_cover(args) -> None:
@@ -377,20 +432,28 @@ def main(argv=None) -> None:
                    help="evaluate the Oseen sum about every this many periods")
     p = sub.add_parser("parts")
     p.add_argument("--reps", type=int, default=2000)
+    p.add_argument("--separation", default="retarded")
+    p.add_argument("--window", type=float, default=0.0,
+                   help="history_window in periods (0: the whole history)")
     sub.add_parser("basset-cover")
+    z = sub.add_parser("far-zone")
+    z.add_argument("--periods", type=int, default=40)
+    z.add_argument("--transient", type=int, default=10)
+    z.add_argument("--dts", type=float, nargs="+", default=[1e-3])
+    z.add_argument("--cases", nargs="+", default=["tetra250", "tetra500", "tetra1000"])
     a = sub.add_parser("accuracy")
     a.add_argument("--dt", type=float, default=1e-3)
     a.add_argument("--periods", type=int, default=40)
     a.add_argument("--transient", type=int, default=10)
     a.add_argument("--window", type=float, default=1.0)
-    a.add_argument("--cases", nargs="+", default=list(CASES))
+    a.add_argument("--cases", nargs="+", default=["tetra160", "tetra250", "tetra500", "ring"])
     a.add_argument("--separations", nargs="+", default=["retarded", "retarded-comoving"])
     a.add_argument("--schemes", nargs="+", default=["window", "graded"])
     a.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     {"cost": cost, "convergence": convergence, "accuracy": accuracy,
      "extrapolation": extrapolation, "parts": parts,
-     "basset-cover": basset_cover}[args.what](args)
+     "basset-cover": basset_cover, "far-zone": far_zone}[args.what](args)
 
 
 if __name__ == "__main__":

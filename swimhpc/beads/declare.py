@@ -56,9 +56,24 @@ def graded_cover(scene, which: str = "oseen"):
     (:mod:`swimhpc.beads.graded_layout`)."""
     from swimhpc.beads import graded_layout as gl
 
-    make = gl.layout_for if which == "oseen" else gl.basset_layout_for
-    return make(scene.numerics["dt"], scene.shaking["period"], window_steps(scene),
-                n_steps(scene))
+    dt, T = scene.numerics["dt"], scene.shaking["period"]
+    if which != "oseen":
+        return gl.basset_layout_for(dt, T, window_steps(scene), n_steps(scene))
+    return gl.layout_for(dt, T, window_steps(scene), n_steps(scene), far_zone_periods(scene))
+
+
+def far_zone_periods(scene) -> float:
+    """Where the graded dynamic Oseen far zone starts, in periods (graded_layout.far_periods):
+    in the lab frame (`retarded`) from the liquid's displacement amplitude, otherwise
+    graded_layout.FAR_PERIODS (the co-moving frame removes the liquid's oscillation; the
+    current separation has no delta)."""
+    from swimhpc.beads import graded_layout as gl
+
+    if scene.model["oseen_separation"] != "retarded":
+        return gl.FAR_PERIODS
+    s, f = scene.shaking, scene.fluid
+    amplitude = abs(s["amplitude"]) * s["period"] * (1.0 + 0.5 * abs(s["asymmetry"])) / (2 * math.pi)
+    return gl.far_periods(s["period"], amplitude, f["viscosity"] / f["density"])
 
 
 def history_length(scene, which: str = "oseen") -> int:
@@ -144,22 +159,15 @@ HISTORY_UNIT = 2.5
 GRADED_NODE_UNIT = 0.45
 
 
-def graded_oseen_every_stage(scene) -> bool:
-    """The graded dynamic Oseen sum at every Runge-Kutta stage with a tail model (a window
-    shorter than the run); without one it is evaluated every ``evaluation_every`` steps and
-    extrapolated (:func:`swimhpc.beads.run.oseen_every_stage` gives the measured reason)."""
-    return windowed(scene)
-
-
 def _history_units(scene, which: str) -> float:
     if scene.numerics["history"] == "graded":
         # the quadrature nodes of one pair's cover (two per fine interval and block), per
-        # stage; the dynamic Oseen sum once every `every` steps when it is extrapolated
+        # stage; the dynamic Oseen sum once every `every` steps (it is extrapolated between)
         from swimhpc.beads import graded_layout as gl
 
         lay = graded_cover(scene, which)
         units = GRADED_NODE_UNIT * 2.0 * (lay.fine + gl.max_pieces(lay, n_steps(scene)))
-        if which == "oseen" and not graded_oseen_every_stage(scene):
+        if which == "oseen":
             num = scene.numerics
             units /= INTEGRATORS[num["integrator"]] * gl.evaluation_every(
                 num["dt"], scene.shaking["period"])

@@ -42,13 +42,19 @@ The Basset memory has a cover of its own (graded_layout.basset_layout_for: the k
 s^(-1/2) needs no expansion and has no length scale, so blocks of at most 8 intervals and from
 BASSET_FAR = 64 intervals the exponential fit of :func:`history.far_basset_exponentials` on
 [64 h, t_end]) and is evaluated at every Runge-Kutta stage. The dynamic Oseen sum is
-evaluated at every stage with ``every_stage`` (a window shorter than the run, with its tail
-model: :func:`swimhpc.beads.run.oseen_every_stage`); otherwise at stage 0 every ``every``
-steps (graded_layout.evaluation_every, about T/400) and extrapolated quadratically from the
-last three evaluations to the other stages and steps (the first three evaluations are exact
-at every stage). The extrapolation error is ~ (every h)^3 d_ttt: measured |dv_n| <= 5e-6 v_s
-against every stage on the tetrahedron at dt = 1e-3 and 2.5e-4 (docs/beads.md, "When the
-sums are evaluated"); with a tail model it moved v_n by 4.6e-3 v_s, hence every stage there.
+evaluated at stage 0 every ``every`` steps (graded_layout.evaluation_every, about T/400) and
+extrapolated quadratically from the last three evaluations to the other stages and steps
+(the first three evaluations, and every stage with ``every_stage``, which only benchmarks and
+tests force, are exact: :func:`swimhpc.beads.run.oseen_every_stage`). With a window shorter
+than the run only the window's lags [h, (n - m0) h] are extrapolated; the start
+[t_m0, t_m0 + tau] of its oldest interval m0 and the tail beyond it are added exactly at each
+stage (:func:`_stage_tail`): within a step the exact sum keeps the window's edge at t_m0, so
+that piece, O(h) long, is part of the window, and extrapolating it with the rest (or giving
+it to the tail model) moved v_n by 4.9e-3 v_s at a 0.5 T window, halving with dt (v_n
+depends strongly on the window length there). The extrapolation error is then
+~ (every h)^3 d_ttt: measured |dv_n| <= 5e-6 v_s against every stage on the tetrahedron at
+dt = 1e-3 and 2.5e-4, the whole history and windows of 0.5 to 8 T (docs/beads.md, "When the
+sums are evaluated").
 """
 
 from __future__ import annotations
@@ -686,18 +692,26 @@ def oseen_sum(n, tau, after_push, h, t0, nu, rho_f, pos, samples, graded, tail_c
                          graded.current, scale, out, graded.table)
     if fb > m0:
         _oseen_far(n, tau, after_push, h, nu, m0, samples, graded, graded.far, scale, out)
-    if m0 > 0 and tail_count > 0.0:
-        # tail [0, t_m0]: mean force of the period before the window, current separation
-        t = n * h + tau
-        for j in range(nb):
-            gx = tail_force[j, 0] / tail_count
-            gy = tail_force[j, 1] / tail_count
-            gz = tail_force[j, 2] / tail_count
-            for i in range(nb):
-                if i != j:
-                    _interval_into(here[i, 0] - here[j, 0], here[i, 1] - here[j, 1],
-                                   here[i, 2] - here[j, 2], t - m0 * h, t, nu, gx, gy, gz,
-                                   scale, out[i], graded.table)
+    _oseen_tail(n * h + tau, (n - m0) * h + tau, here, tail_count, tail_force, nu, scale,
+                graded.table, out)
+
+
+@njit
+def _oseen_tail(t, lag, here, tail_count, tail_force, nu, scale, table, out):
+    """out += the window scheme's tail, lags [lag, t] (mean force of the period before the
+    window, current separation ``here``); nothing without a tail (count 0)."""
+    if lag >= t or tail_count <= 0.0:
+        return
+    nb = here.shape[0]
+    for j in range(nb):
+        gx = tail_force[j, 0] / tail_count
+        gy = tail_force[j, 1] / tail_count
+        gz = tail_force[j, 2] / tail_count
+        for i in range(nb):
+            if i != j:
+                _interval_into(here[i, 0] - here[j, 0], here[i, 1] - here[j, 1],
+                               here[i, 2] - here[j, 2], lag, t, nu, gx, gy, gz, scale,
+                               out[i], table)
 
 
 @njit
@@ -730,7 +744,8 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
     nb = pos.shape[0]
     m = graded.every
     if stage == 0 and n % m == 0:
-        oseen_sum(n, 0.0, False, h, t0, nu, rho_f, pos, samples, graded, tail_count,
+        # the window's part only: the tail is added exactly at every stage (below)
+        oseen_sum(n, 0.0, False, h, t0, nu, rho_f, pos, samples, graded, 0.0,
                   tail_force, out)
         for i in range(nb):
             for d in range(3):
@@ -740,6 +755,8 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
         past_t[0] = past_t[1]
         past_t[1] = past_t[2]
         past_t[2] = n * h
+        _stage_tail(n, 0.0, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force,
+                    out)
         return
     if graded.every_stage or n < 3 * m:
         oseen_sum(n, tau, stage != 0, h, t0, nu, rho_f, pos, samples, graded, tail_count,
@@ -755,6 +772,32 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
     for i in range(nb):
         for d in range(3):
             out[i, d] = la * past[0, i, d] + lb * past[1, i, d] + lc * past[2, i, d]
+    _stage_tail(n, tau, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force,
+                out)
+
+
+@njit
+def _stage_tail(n, tau, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force, out):
+    """out += what a window shorter than the run adds at t_n + tau to the extrapolated sum of
+    its lags [h, (n - m0) h]: the start [t_m0, t_m0 + tau] of its oldest interval m0 (the
+    window's edge stays at t_m0 during a step, as in oseen_sum) and the tail beyond it, from
+    the positions ``pos`` of that stage."""
+    m0 = max(0, n - 1 - graded.layout.window)
+    if m0 == 0:
+        return
+    here = graded.here
+    t_abs = t0 + n * h + tau
+    for i in range(pos.shape[0]):
+        here[i, 0] = pos[i, 0]
+        here[i, 1] = frame_y(pos[i, 1], t_abs, graded.comoving)
+        here[i, 2] = pos[i, 2]
+    scale = -1.0 / rho_f
+    edge = (n - m0) * h
+    if tau > 0.0:
+        _single_interval(m0, tau / h, edge, edge + tau, nu, samples, graded.frame, here,
+                         graded.current, scale, out, graded.table)
+    _oseen_tail(n * h + tau, edge + tau, here, tail_count, tail_force, nu, scale, graded.table,
+                out)
 
 
 # --- Basset --------------------------------------------------------------------------------------

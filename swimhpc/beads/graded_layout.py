@@ -83,9 +83,29 @@ BASSET_FAR_TERMS = 24
 BASSET_TERMS_PER_DECADE = 7.5
 
 
-def layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:
+#: the far zone's Taylor expansion in delta = xi_j(t') - c_j is used only from lags s where the
+#: displacement amplitude A of the frame positions is at most FAR_EXPANSION sqrt(4 nu s):
+#: in the lab frame (`retarded`) A is that of the liquid, U T (1 + |eps|/2) / (2 pi), so the
+#: far zone starts at max(FAR_PERIODS T, (A / FAR_EXPANSION)^2 / (4 nu)) (:func:`far_periods`).
+#: Measured (benchmarks/beads_graded.py far-zone, ▲ rho/rho_f = 15, 40 periods, against no
+#: far zone): from 4 T the lab-frame v_n was off by 7.6e-4 v_s at U/v_s = 250 (A/sqrt(4 nu s)
+#: = 0.29), by 1.1 v_s at 500 (0.58) and by 110 v_s of 61 at 1000, T/tau_k = 10 (1.2)
+FAR_EXPANSION = 0.25
+
+
+def far_periods(period: float, amplitude: float, nu: float) -> float:
+    """Where the far zone starts, in periods: FAR_PERIODS, or later where the displacement
+    ``amplitude`` of the frame positions needs it (FAR_EXPANSION)."""
+    s = (amplitude / FAR_EXPANSION) ** 2 / (4.0 * nu)
+    return max(FAR_PERIODS, s / period)
+
+
+def layout_for(dt: float, period: float, window_steps: int, run_steps: int,
+               far: float = FAR_PERIODS) -> Layout:
+    """The dynamic Oseen cover; ``far``: where its far zone starts, in periods
+    (:func:`far_periods`)."""
     return make_layout(dt, period, window_steps, run_steps, fine=FINE, per_level=PER_LEVEL,
-                          cap_fraction=CAP_FRACTION, far_periods=FAR_PERIODS)
+                       cap_fraction=CAP_FRACTION, far_periods=far)
 
 
 def basset_layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:

@@ -140,22 +140,19 @@ def hydro_of(scene, buf: dict) -> A.Hydro | None:
         matrix=buf["hydro_matrix"], system=buf["hydro_system"], rhs_copy=buf["rhs_copy"])
 
 
-#: the graded dynamic Oseen sum: None, the rule of :func:`oseen_every_stage` (the default);
-#: True / False force every stage / the extrapolation (benchmarks and tests compare the two)
+#: the graded dynamic Oseen sum at every Runge-Kutta stage: False or None, no (the default:
+#: extrapolated); True forces every stage (benchmarks and tests compare the two)
 EVERY_STAGE = None
 
 
 def oseen_every_stage(scene) -> bool:
-    """Whether the graded dynamic Oseen sum is evaluated at every Runge-Kutta stage (a window
-    shorter than the run, with its tail model) or every ``graded_layout.evaluation_every``
-    steps and extrapolated quadratically in between (the whole history). Measured
-    (benchmarks/beads_graded.py extrapolation): with the whole history the extrapolation
-    moves v_n by at most 5e-6 v_s at U/v_s <= 250 and 8.6e-5 v_s at 500 (dt = 1e-3 to
-    2.5e-4, both retarded separations); with a 0.5 T window and its tail model by 4.6e-3 v_s,
-    so a tail keeps every stage."""
-    if EVERY_STAGE is not None:
-        return bool(EVERY_STAGE)
-    return declare.graded_oseen_every_stage(scene)
+    """Whether the graded dynamic Oseen sum is evaluated at every Runge-Kutta stage (only when
+    forced by EVERY_STAGE) or every ``graded_layout.evaluation_every`` steps and extrapolated
+    quadratically in between (the default, with a window or the whole history). Measured
+    (benchmarks/beads_graded.py extrapolation, both retarded separations, dt = 1e-3 to
+    2.5e-4): the extrapolation moves v_n by at most 5e-6 v_s at U/v_s <= 250 (the whole
+    history, and windows of 0.5 to 8 T with their tail model) and 8.6e-5 v_s at 500."""
+    return bool(EVERY_STAGE)
 
 
 def _graded_parts(scene, buf: dict, fit: dict):

@@ -9,9 +9,9 @@ dynamic Oseen sum to the later Runge-Kutta stages (graded_history docstring); ea
 its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 
 * default: ▲ U/v_s = 250, both retarded separations, 3 periods (fit 1-3), a 0.5 T window
-  (blocks, the straddling block, the Basset far zone with the window and the tail; with a
-  tail model the dynamic Oseen sum is evaluated at every stage, run.oseen_every_stage):
-  measured 4.8e-4 (retarded) and 5.9e-4 v_s (co-moving). Before the Basset memory had its own
+  (blocks, the straddling block, the Basset far zone with the window and the tail; the
+  dynamic Oseen sum extrapolated, run.oseen_every_stage): measured 4.8e-4 (retarded) and
+  5.9e-4 v_s (co-moving) with the sum at every stage. Before the Basset memory had its own
   cover (far zone from 64 intervals) it was 7e-5 and 2.3e-4; with the whole history the new
   cover is as close to ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an
   independent quadrature the two covers agree to 1e-4 with and without a window
@@ -24,6 +24,8 @@ its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 """
 
 from __future__ import annotations
+
+import math
 
 import pytest
 
@@ -92,29 +94,92 @@ def _graded_run(scenes_dir, dt, periods, window, every_stage):
     return scene, run
 
 
-def test_the_oseen_sum_is_extrapolated_only_without_a_tail(scenes_dir):
-    """The rule of run.oseen_every_stage: the whole history evaluates the dynamic Oseen sum
-    every ~T/400 (every 4th step at the paper's dt = 2.5e-4) and extrapolates; a window
-    shorter than the run (a tail model) evaluates it at every stage."""
-    _, whole = _graded_run(scenes_dir, 2.5e-4, 3, 3.0, None)
-    g = whole.args[3].oseen.graded
-    assert (g.every_stage, g.every) == (False, 4)
-    _, windowed = _graded_run(scenes_dir, 2.5e-4, 3, 0.5, None)
-    g = windowed.args[3].oseen.graded
+def test_the_oseen_sum_is_extrapolated_by_default(scenes_dir):
+    """The rule of run.oseen_every_stage: the dynamic Oseen sum is evaluated every ~T/400
+    (every 4th step at the paper's dt = 2.5e-4) and extrapolated, with the whole history and
+    with a window shorter than the run (a tail model) alike; EVERY_STAGE = True forces every
+    stage."""
+    for window in (3.0, 0.5):
+        _, run = _graded_run(scenes_dir, 2.5e-4, 3, window, None)
+        g = run.args[3].oseen.graded
+        assert (g.every_stage, g.every) == (False, 4)
+    _, forced = _graded_run(scenes_dir, 2.5e-4, 3, 0.5, True)
+    g = forced.args[3].oseen.graded
     assert (g.every_stage, g.every) == (True, 1)
 
 
-def test_the_extrapolated_oseen_sum_matches_every_stage(scenes_dir):
-    """▲ U/v_s = 250, retarded, the whole history, dt = 1e-3, 3 periods (fit 1-3): v_n with
-    the extrapolated dynamic Oseen sum against every stage. Measured 3.2e-6 v_s (40 periods
-    and dt = 2.5e-4: benchmarks/beads_graded.py extrapolation); tolerance 1e-4 v_s."""
+@pytest.mark.parametrize("window", [3.0, 0.5])
+def test_the_extrapolated_oseen_sum_matches_every_stage(scenes_dir, window):
+    """▲ U/v_s = 250, retarded, dt = 1e-3, 3 periods (fit 1-3), the whole history (window 3 T)
+    and a 0.5 T window with its tail model: v_n with the extrapolated dynamic Oseen sum
+    against every stage. Measured 3.2e-6 v_s (the whole history) and 3.7e-6 v_s (0.5 T, 12
+    periods: benchmarks/beads_graded.py extrapolation); tolerance 1e-4 v_s. With the 0.5 T
+    window, extrapolating the start of the window's oldest interval with the rest instead of
+    adding it at each stage (graded_history._stage_tail) gave 4.9e-3 v_s."""
     got = []
     for every_stage in (True, None):
-        scene, run = _graded_run(scenes_dir, 1e-3, 3, 3.0, every_stage)
+        scene, run = _graded_run(scenes_dir, 1e-3, 3, window, every_stage)
         run.advance()
         s = run.samples()
         T = scene.shaking["period"]
         got.append(mean_velocity(s["time"], s["y_c"], fit_window(T, 3, 1), T)["v_n"])
     diff = abs(got[1] - got[0]) / V_S["tetrahedron_up"]
-    print(f"extrapolated vs every stage: |diff| = {diff:.1e} v_s")
+    print(f"window {window} T: extrapolated vs every stage: |diff| = {diff:.1e} v_s")
     assert diff <= 1e-4
+
+
+def test_the_lab_frame_far_zone_starts_where_the_displacement_allows(scenes_dir):
+    """declare.far_zone_periods: in the lab frame (`retarded`) the far zone starts where the
+    liquid's displacement amplitude A = U T (1 + |eps|/2) / (2 pi) is at most
+    graded_layout.FAR_EXPANSION sqrt(4 nu s), never before FAR_PERIODS; the co-moving frame
+    and the current separation keep FAR_PERIODS. ▲: nu = 100/240, T = 0.4."""
+    from swimhpc.beads import declare
+    from swimhpc.beads import graded_layout as gl
+
+    nu, T = 100.0 / 240.0, 0.4
+    for u_over_v_s in (100, 500):
+        U = u_over_v_s * V_S["tetrahedron_up"]
+        A = U * T / (2 * math.pi)
+        want = max(gl.FAR_PERIODS, (A / gl.FAR_EXPANSION) ** 2 / (4 * nu) / T)
+        for sep, expect in (("retarded", want), ("retarded-comoving", gl.FAR_PERIODS),
+                            ("current", gl.FAR_PERIODS)):
+            scene = swimhpc.load_scene(scenes_dir / "tetrahedron_up.toml", {
+                "shaking.amplitude": U, "numerics.history": "graded",
+                "model.oseen_separation": sep})
+            assert declare.far_zone_periods(scene) == pytest.approx(expect, rel=1e-12)
+    assert want > 20  # U/v_s = 500: 21.9 T
+
+
+def _v_n_far(scenes_dir, u_over_v_s, far_periods, expansion):
+    from swimhpc.beads import graded_layout as gl
+
+    saved = gl.FAR_PERIODS, gl.FAR_EXPANSION
+    gl.FAR_PERIODS, gl.FAR_EXPANSION = far_periods, expansion
+    try:
+        scene = swimhpc.load_scene(scenes_dir / "tetrahedron_up.toml", {
+            "shaking.amplitude": u_over_v_s * V_S["tetrahedron_up"],
+            "model.spring_convention": "pair", "numerics.dt": 1e-3, "numerics.periods": 40,
+            "numerics.transient_periods": 10, "numerics.history": "graded",
+            "numerics.history_window": 40.0, "model.oseen_separation": "retarded"})
+        run = Run(scene)
+        run.advance()
+    finally:
+        gl.FAR_PERIODS, gl.FAR_EXPANSION = saved
+    s = run.samples()
+    T = scene.shaking["period"]
+    return mean_velocity(s["time"], s["y_c"], fit_window(T, 40, 10), T)["v_n"]
+
+
+def test_the_lab_frame_far_zone_is_accurate_at_large_amplitude(scenes_dir):
+    """▲ U/v_s = 500 (v_n ~ 14 v_s), retarded, the whole history, dt = 1e-3, 40 periods (fit
+    10-40): v_n with the default far zone (from 21.9 T) against blocks over the whole history
+    (no far zone). Measured 0.11 v_s (benchmarks/beads_graded.py far-zone); from 4 T, as
+    before the displacement rule, it was 1.1 v_s. Tolerance 0.3 v_s (2 % of v_n)."""
+    from swimhpc.beads import graded_layout as gl
+
+    default = _v_n_far(scenes_dir, 500, gl.FAR_PERIODS, gl.FAR_EXPANSION)
+    none = _v_n_far(scenes_dir, 500, 0.0, math.inf)
+    diff = abs(default - none) / V_S["tetrahedron_up"]
+    print(f"U/v_s = 500: v_n default far zone {default:.5e}, none {none:.5e}, |diff| = "
+          f"{diff:.2e} v_s")
+    assert diff <= 0.3
