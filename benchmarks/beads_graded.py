@@ -44,10 +44,10 @@ CASES = {
                                      "model.spring_convention": "pair"}),
     "tetra500": ("tetrahedron_up", {"shaking.amplitude": 500 * V_S,
                                      "model.spring_convention": "pair"}),
-    # T/tau_k = 10 (T = 0.3171): at T = 0.4 the beads overlap at U/v_s = 1000
+    # T/tau_k = 10 (T = 0.3171), the springs as written: at T = 0.4, or with `pair` springs,
+    # the beads overlap at U/v_s = 1000 (a cell of phase_tetra_U_T_graded_ci)
     "tetra1000": ("tetrahedron_up", {"shaking.amplitude": 1000 * V_S,
-                                      "shaking.period": 0.3170661838,
-                                      "model.spring_convention": "pair"}),
+                                      "shaking.period": 0.3170661838}),
     "ring": ("ring", {"shaking.amplitude": 5.1, "shaking.asymmetry": 1.0}),
     "ring20": ("ring", {"shaking.amplitude": 20.0, "shaking.asymmetry": 0.8}),
 }
@@ -179,38 +179,40 @@ def extrapolation(args) -> None:
 
 
 def far_zone(args) -> None:
-    """v_n of the lab-frame reference (retarded, the whole history) with the dynamic Oseen far
-    zone from 4 T, from where graded_layout.far_periods puts it (the default) and without a
-    far zone (blocks over the whole history), per case and dt; differences to the last in v_s."""
+    """v_n of the reference (the whole history; ``--separations``, default the lab frame) with
+    the dynamic Oseen far zone from 4 T, from where declare.far_zone_periods puts it (the
+    default) and without a far zone (blocks over the whole history), per case and dt;
+    differences to the last in v_s."""
     from swimhpc.beads import declare
 
-    print(f"# far zone of the lab frame, {args.periods} periods, fit {args.transient}-"
+    print(f"# far zone, {args.periods} periods, fit {args.transient}-"
           f"{args.periods}; load {load()}")
-    print(f"{'case':10s} {'dt':>8s} {'far zone':>16s} {'v_n':>12s} {'diff/v_s':>9s} {'s':>6s}")
+    print(f"{'case':10s} {'separation':18s} {'dt':>8s} {'far zone':>16s} {'v_n':>12s} "
+          f"{'diff/v_s':>9s} {'s':>6s}")
     saved = gl.FAR_PERIODS, gl.FAR_EXPANSION
-    for case in args.cases:
-        for dt in args.dts:
-            sc = scene(case, **{"numerics.dt": dt, "numerics.periods": args.periods,
-                                "numerics.transient_periods": args.transient,
-                                "numerics.history": "graded",
-                                "numerics.history_window": float(args.periods),
-                                "model.oseen_separation": "retarded"})
-            got = []
-            for label, periods, expansion in (("from 4 T", 4.0, math.inf),
-                                              ("default", *saved), ("none", 0.0, math.inf)):
-                gl.FAR_PERIODS, gl.FAR_EXPANSION = periods, expansion
-                try:
-                    start = declare.graded_cover(sc).far * dt / sc.shaking["period"]
-                    v, sec = simulate(sc)
-                except R.UnstableRun as exc:
-                    v, sec = math.nan, math.nan
-                    print(f"{case} {label}: unstable ({exc})")
-                finally:
-                    gl.FAR_PERIODS, gl.FAR_EXPANSION = saved
-                got.append((f"{label} ({start:.1f} T)" if start else label, v, sec))
-            for label, v, sec in got:
-                print(f"{case:10s} {dt:8.2e} {label:>16s} {v:12.5e} "
-                      f"{(v - got[-1][1]) / UNIT[case]:+9.1e} {sec:6.1f}", flush=True)
+    for case, sep, dt in ((c, p, d) for c in args.cases for p in args.separations
+                          for d in args.dts):
+        sc = scene(case, **{"numerics.dt": dt, "numerics.periods": args.periods,
+                            "numerics.transient_periods": args.transient,
+                            "numerics.history": "graded",
+                            "numerics.history_window": float(args.periods),
+                            "model.oseen_separation": sep})
+        got = []
+        for label, periods, expansion in (("from 4 T", 4.0, math.inf),
+                                          ("default", *saved), ("none", 0.0, math.inf)):
+            gl.FAR_PERIODS, gl.FAR_EXPANSION = periods, expansion
+            try:
+                start = declare.graded_cover(sc).far * dt / sc.shaking["period"]
+                v, sec = simulate(sc)
+            except R.UnstableRun as exc:
+                v, sec = math.nan, math.nan
+                print(f"{case} {label}: unstable ({exc})")
+            finally:
+                gl.FAR_PERIODS, gl.FAR_EXPANSION = saved
+            got.append((f"{label} ({start:.1f} T)" if start else label, v, sec))
+        for label, v, sec in got:
+            print(f"{case:10s} {sep:18s} {dt:8.2e} {label:>16s} {v:12.5e} "
+                  f"{(v - got[-1][1]) / UNIT[case]:+9.1e} {sec:6.1f}", flush=True)
 
 
 def parts(args) -> None:
@@ -441,6 +443,7 @@ def main(argv=None) -> None:
     z.add_argument("--transient", type=int, default=10)
     z.add_argument("--dts", type=float, nargs="+", default=[1e-3])
     z.add_argument("--cases", nargs="+", default=["tetra250", "tetra500", "tetra1000"])
+    z.add_argument("--separations", nargs="+", default=["retarded"])
     a = sub.add_parser("accuracy")
     a.add_argument("--dt", type=float, default=1e-3)
     a.add_argument("--periods", type=int, default=40)

@@ -50,7 +50,7 @@ REDUCED = [
     # 40 periods (each file brackets one rise threshold)
     *GRADED_FIG3B, "fig3b_hydro_graded_ci", "fig3b_basset_graded_ci",
     "fig3b_separation_graded_ci", "fig9_graded_ci", "fig9_graded_dt_ci", "fig10a_graded_ci", "phase_tetra_U_rho_graded_ci",
-    "phase_ring_U_eps_graded_ci", "phase_tetra_U_T_graded_ci",
+    "phase_ring_U_eps_graded_ci", "phase_tetra_U_T_graded_ci", "fig8_graded_ci",
     "fig4d_U10_graded_ci", "appB_graded_ci",
     "fig5_k15000_graded_ci", "fig5_k30000_graded_ci", "fig5_k60000_graded_ci",
     "fig10b_k8000_graded_ci", "fig10b_k2000_graded_ci",
@@ -330,6 +330,18 @@ def main(argv=None):
         R["fig4d_U10_graded"] = {"sign_changes": ch, "v_s": vsg,
                                  "v_n_over_v_s": dict(zip(map(str, x), y.tolist()))}
         R["cost_fig4d_U10_graded_ci"] = cost("fig4d_U10_graded_ci")
+        # Fig. 4c with the graded model: the deformation fit over T/tau_k = 1-60 at U = 10,
+        # k = 30000, from this campaign and Fig. 5's (same model and numerics)
+        both = rs + rows("fig5_k30000_graded_ci")
+        x, A = paper.series_of(both, "T_over_tau_k", "area_amplitude")
+        _, Th = paper.series_of(both, "T_over_tau_k", "area_phase")
+        R["fig4c_U10_graded"] = {"area_amplitude": dict(zip(map(str, x), A.tolist())),
+                                 "area_phase_over_pi": dict(zip(map(str, x), (Th / np.pi).tolist()))}
+        paper.line_figure(FIG / "fig4c_U10_graded.png",
+                          [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
+                           {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
+                          "T / tau_k", "", "Fig. 4c (U = 10, k = 30000): deformation, graded",
+                          logx=True)
         paper.line_figure(FIG / "fig4d_U10_graded.png", [{"x": x, "y": y, "label": "graded whole history",
                                                            "marks": [c for c, _ in ch]}],
                           "T / tau_k", "v_n / v_s", "Fig. 4d (U = 10, k = 30000) near the sign changes, graded",
@@ -380,20 +392,28 @@ def main(argv=None):
 
     # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
     vs_ring = R.get("sed_ring_dynamic-oseen", {}).get("v_s", PAPER["v_s_ring"])
-    cube = paper.open_cube(RUNS / "fig8_ci")
-    if cube is not None and "zeta_tot" in cube:
+    for name, tag, what in (("fig8_ci", "", "current separation"),
+                            ("fig8_graded_ci", "_graded", "reference, graded whole history")):
+        cube = paper.open_cube(RUNS / name)
+        if cube is None or "zeta_tot" not in cube:
+            continue
         ring = load_scene(ROOT / "campaigns" / "scenes" / "ring.toml")
         zeta_b, T = derived(ring)["zeta_b"], ring.shaking["period"]
         t = cube.series_t.values
         last = t >= t[-1] - T - 1e-9
         curves = [{"x": (t[last] - t[last][0]) / T, "y": cube.zeta_tot.sel(eps=e).values[last] / zeta_b,
                    "label": f"eps = {e:g}", "style": "-"} for e in cube.eps.values]
-        paper.line_figure(FIG / "fig8c_zeta.png", curves, "t / T (last period)", "zeta_tot / zeta_b",
-                          "Fig. 8c: ring drag coefficient over a period", hlines=())
+        paper.line_figure(FIG / f"fig8c_zeta{tag}.png", curves, "t / T (last period)", "zeta_tot / zeta_b",
+                          f"Fig. 8c: ring drag coefficient over a period ({what})", hlines=())
         for e in cube.eps.values:
             z = cube.zeta_tot.sel(eps=e).values[last]
             n = len(z) // 2
-            R[f"fig8_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / zeta_b), float(np.nanmax(z[n:]) / zeta_b)]
+            R[f"fig8{tag}_zeta_halves_eps{e:g}"] = [float(np.nanmax(z[:n]) / zeta_b), float(np.nanmax(z[n:]) / zeta_b)]
+        if tag:
+            vs_g = known("fig9_graded").get("v_s_40periods") or vs_ring
+            R[f"fig8{tag}_v_n_over_v_s"] = {f"{e:g}": float(cube.v_n.sel(eps=e)) / vs_g
+                                            for e in cube.eps.values}
+            R[f"cost_{name}"] = cost(name)
     def by_separation(name, axis, entry, curve):
         """One curve per separation of campaign ``name`` along ``axis``: ``entry(x, y)`` is
         what goes into results.json, ``curve(x, y)`` the (x, y, marks) of the plot."""

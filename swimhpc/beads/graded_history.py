@@ -34,7 +34,10 @@ Three zones of lags, newest first (:func:`graded_blocks.cover`):
    (:func:`history.far_oseen_exponentials`). The moments G, xi G, xi xi G of each bead are
    Markovian accumulators (30 per bead and exponential), recentred at c_j when evaluated.
    The remainder is third order in |delta| / sqrt(4 nu s); measured on the same trajectory
-   beyond 4 T: 2e-5 of the period-mean disturbance (beyond 2 T: 7e-5).
+   beyond 4 T: 2e-5 of the period-mean disturbance (beyond 2 T: 7e-5). delta holds the
+   frames' oscillation and the drift since t': in the lab frame the far zone starts where
+   the liquid's displacement allows (declare.far_zone_periods; from 4 T it was off by 1.1 v_s
+   at U/v_s = 500 on the tetrahedron, benchmarks/beads_graded.py far-zone).
 3. **Tail** (finite ``history_window`` only): the window scheme's model, the mean signal of
    the period before the window at the current separation (Basset: by parts).
 

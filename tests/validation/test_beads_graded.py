@@ -10,14 +10,13 @@ its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 
 * default: ▲ U/v_s = 250, both retarded separations, 3 periods (fit 1-3), a 0.5 T window
   (blocks, the straddling block, the Basset far zone with the window and the tail; the
-  dynamic Oseen sum extrapolated, run.oseen_every_stage): measured 4.8e-4 (retarded) and
-  5.9e-4 v_s (co-moving) with the sum at every stage. Before the Basset memory had its own
-  cover (far zone from 64 intervals) it was 7e-5 and 2.3e-4; with the whole history the new
-  cover is as close to ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an
-  independent quadrature the two covers agree to 1e-4 with and without a window
-  (tests/physics/test_graded_history.py); `benchmarks/beads_graded.py basset-cover` prints the
-  solver-level figures. Why the window moved the solver's difference is not understood
-  (docs/beads.md, "The graded scheme");
+  dynamic Oseen sum extrapolated, run.oseen_every_stage): measured 4.7e-4 (retarded) and
+  5.8e-4 v_s (co-moving). Before the Basset memory had its own cover (far zone from 64
+  intervals) it was 7e-5 and 2.3e-4; with the whole history the new cover is as close to
+  ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an independent quadrature the
+  two covers agree to 1e-4 with and without a window (tests/physics/test_graded_history.py).
+  The difference is first order in dt (1.7e-4 at 5e-4, 8.4e-5 at 2.5e-4: docs/beads.md, "The
+  graded scheme"); `benchmarks/beads_graded.py basset-cover` prints the solver-level figures;
 * slow: every case, 40 periods (fit 10-40; the ring 20, fit 5-20), a 1 T window (the window
   sums cost 3-15 min each here). Measured: benchmarks/RESULTS.md, "Graded history of the
   retarded kernels".
