@@ -214,14 +214,14 @@ def main(argv=None):
     # ---- Fig. 3b: convergence ----------------------------------------------------------
     rs = rows("fig3b_convergence_ci")
     if rs:
-        vs = R.get("fig3b_v_s_12periods", PAPER["v_s15"])
+        vs = known("fig3b_v_s_12periods") or PAPER["v_s15"]
         R["fig3b_convergence"] = [{"history_window": r["history_window"], "dt": r["dt"],
                                    "v_n_over_v_s": r["v_n"] / vs, "runtime_s": r["runtime"]}
                                   for r in sorted(rs, key=lambda r: (r["dt"], r["history_window"]))
                                   if r["status"] == "ok"]
 
     # ---- Fig. 3b: effect variants ------------------------------------------------------
-    vs = R.get("fig3b_v_s_12periods", PAPER["v_s15"])
+    vs = known("fig3b_v_s_12periods") or PAPER["v_s15"]
     for tag, ax in (("basset", "basset"), ("hydro", "hydrodynamics"), ("springs", "spring_convention")):
         rs = rows(f"fig3b_{tag}_ci")
         if rs:
@@ -274,7 +274,7 @@ def main(argv=None):
             R[f"cost_fig3b_{tag}_graded_ci"] = cost(f"fig3b_{tag}_graded_ci")
 
     # ---- Fig. 4d ------------------------------------------------------------------------
-    vs15 = R.get("sed_up15_dynamic-oseen", {}).get("v_s", PAPER["v_s15"])
+    vs15 = known("sed_up15_dynamic-oseen").get("v_s", PAPER["v_s15"])
     def fig4(name, png, label, title_d, title_c):
         """v_n/v_s (Fig. 4d) and the deformation fit (Fig. 4c) of campaign ``name`` over
         T/tau_k: draws both figures, records the cost, returns (x, y, sign changes, A, Theta)."""
@@ -323,7 +323,7 @@ def main(argv=None):
     # near-rigid tetrahedron's v_s does not depend on k at this precision)
     rs = rows("fig4d_U10_graded_ci")
     if rs:
-        vsg = R.get("fig3b_graded_up15_written", {}).get("v_s_40periods", vs15)
+        vsg = known("fig3b_graded_up15_written").get("v_s_40periods", vs15)
         x, y = paper.series_of(rs, "T_over_tau_k")
         y = y / vsg
         ch = paper.sign_changes(x, y, log=True)
@@ -333,13 +333,13 @@ def main(argv=None):
         # Fig. 4c with the graded model: the deformation fit over T/tau_k = 1-60 at U = 10,
         # k = 30000, from this campaign and Fig. 5's (same model and numerics)
         both = rs + rows("fig5_k30000_graded_ci")
-        x, A = paper.series_of(both, "T_over_tau_k", "area_amplitude")
+        xc, A = paper.series_of(both, "T_over_tau_k", "area_amplitude")
         _, Th = paper.series_of(both, "T_over_tau_k", "area_phase")
-        R["fig4c_U10_graded"] = {"area_amplitude": dict(zip(map(str, x), A.tolist())),
-                                 "area_phase_over_pi": dict(zip(map(str, x), (Th / np.pi).tolist()))}
+        R["fig4c_U10_graded"] = {"area_amplitude": dict(zip(map(str, xc), A.tolist())),
+                                 "area_phase_over_pi": dict(zip(map(str, xc), (Th / np.pi).tolist()))}
         paper.line_figure(FIG / "fig4c_U10_graded.png",
-                          [{"x": x, "y": A / np.nanmax(A), "label": "A-bar / max"},
-                           {"x": x, "y": Th / np.pi, "label": "Theta / pi"}],
+                          [{"x": xc, "y": A / np.nanmax(A), "label": "A-bar / max"},
+                           {"x": xc, "y": Th / np.pi, "label": "Theta / pi"}],
                           "T / tau_k", "", "Fig. 4c (U = 10, k = 30000): deformation, graded",
                           logx=True)
         paper.line_figure(FIG / "fig4d_U10_graded.png", [{"x": x, "y": y, "label": "graded whole history",
@@ -391,7 +391,7 @@ def main(argv=None):
                           vlines=[(2, "paper min"), (3, "paper max")])
 
     # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
-    vs_ring = R.get("sed_ring_dynamic-oseen", {}).get("v_s", PAPER["v_s_ring"])
+    vs_ring = known("sed_ring_dynamic-oseen").get("v_s", PAPER["v_s_ring"])
     for name, tag, what in (("fig8_ci", "", "current separation"),
                             ("fig8_graded_ci", "_graded", "reference, graded whole history")):
         cube = paper.open_cube(RUNS / name)
@@ -475,7 +475,7 @@ def main(argv=None):
                           "graded, dt 2.5e-4, 40 periods")
     rs = rows("fig9_graded_dt_ci")  # the time-step check of fig9_graded_ci (dt 1.25e-4)
     if rs:
-        vs = R.get("fig9_graded", {}).get("v_s_40periods", vs_ring)
+        vs = known("fig9_graded").get("v_s_40periods", vs_ring)
         x, y = paper.series_of(rs, "eps")
         R["fig9_graded_dt"] = {"dt": 1.25e-4, "v_n": dict(zip(map(str, x), y.tolist())),
                                "v_n_over_v_s": dict(zip(map(str, x), (y / vs).tolist()))}
