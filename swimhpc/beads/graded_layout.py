@@ -89,7 +89,7 @@ BASSET_TERMS_PER_DECADE = 7.5
 #: far zone starts at max(FAR_PERIODS T, (A / FAR_EXPANSION)^2 / (4 nu)) (:func:`far_periods`).
 #: Measured (benchmarks/beads_graded.py far-zone, ▲ rho/rho_f = 15, 40 periods, against no
 #: far zone): from 4 T the lab-frame v_n was off by 7.6e-4 v_s at U/v_s = 250 (A/sqrt(4 nu s)
-#: = 0.29), by 1.1 v_s at 500 (0.58) and by 110 v_s of 61 at 1000, T/tau_k = 10 (1.2)
+#: = 0.29), by 1.1 v_s at 500 (0.58) and by 94 v_s of 60 at 1000, T/tau_k = 10 (1.2)
 FAR_EXPANSION = 0.25
 
 
