@@ -392,13 +392,13 @@ def main(argv=None):
 
     # ---- ring: Fig. 8, 9, 10 -------------------------------------------------------------
     vs_ring = known("sed_ring_dynamic-oseen").get("v_s", PAPER["v_s_ring"])
+    ring = load_scene(ROOT / "campaigns" / "scenes" / "ring.toml")
+    zeta_b, T = derived(ring)["zeta_b"], ring.shaking["period"]
     for name, tag, what in (("fig8_ci", "", "current separation"),
                             ("fig8_graded_ci", "_graded", "reference, graded whole history")):
         cube = paper.open_cube(RUNS / name)
         if cube is None or "zeta_tot" not in cube:
             continue
-        ring = load_scene(ROOT / "campaigns" / "scenes" / "ring.toml")
-        zeta_b, T = derived(ring)["zeta_b"], ring.shaking["period"]
         t = cube.series_t.values
         last = t >= t[-1] - T - 1e-9
         curves = [{"x": (t[last] - t[last][0]) / T, "y": cube.zeta_tot.sel(eps=e).values[last] / zeta_b,

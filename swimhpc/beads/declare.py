@@ -12,6 +12,7 @@ import math
 from swimhpc.effects import Buffer, Effect, SolverSpec
 from swimhpc.errors import SceneError
 from swimhpc.observables import decimation
+from swimhpc.physics.shaking import displacement_amplitude
 from swimhpc.scene.fields import REQUIRED, Field
 from swimhpc.scene.registry import register
 from swimhpc.scene.schema import BEAD_SHAPES, TIME
@@ -72,7 +73,8 @@ def far_zone_periods(scene) -> float:
     if scene.model["oseen_separation"] != "retarded":
         return gl.FAR_PERIODS
     s, f = scene.shaking, scene.fluid
-    amplitude = abs(s["amplitude"]) * s["period"] * (1.0 + 0.5 * abs(s["asymmetry"])) / (2 * math.pi)
+    amplitude = displacement_amplitude(s["amplitude"], 2 * math.pi / s["period"],
+                                       s["asymmetry"])
     return gl.far_periods(s["period"], amplitude, f["viscosity"] / f["density"])
 
 

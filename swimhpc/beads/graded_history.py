@@ -71,6 +71,7 @@ from swimhpc.beads.arguments import FarBasset, FarOseen, GradedBasset, GradedOse
 from swimhpc.beads import kernel_tables as kt
 from swimhpc.beads.graded_layout import FAR_TERMS, MOMENTS, basset_far_terms
 from swimhpc.compiled import njit
+from swimhpc.physics import shaking
 
 #: moment layout of the far-zone accumulators (graded_layout.MOMENTS = 30): G (3), xi_c G_b
 #: (9, 3c + b), and the symmetric xi_c xi_d G_b (18, 3 pair + b with pairs 00, 11, 22, 01, 02,
@@ -82,12 +83,20 @@ PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 @njit
 def frame_y(y, t, comoving):
-    """The y coordinate in the frame of the separation: y - X0(t) co-moving, y in the lab."""
+    """The y coordinate in the frame of the separation at time t: y - X0(t) in the frame
+    co-moving with the liquid (retarded-comoving; X0 = int_0^t u0, eq. flow), y in the lab."""
     if comoving is None:
         return y
-    return y - comoving.amplitude * ((1.0 - math.cos(comoving.omega * t)) / comoving.omega
-                                     + comoving.eps * math.sin(2.0 * comoving.omega * t)
-                                     / (2.0 * comoving.omega))
+    return y - shaking.displacement_at(t, comoving.amplitude, comoving.omega, comoving.eps)
+
+
+@njit
+def frame_positions(pos, t, comoving, out):
+    """out[i] = the frame position of bead i at time t (frame_y; x and z unchanged)."""
+    for i in range(pos.shape[0]):
+        out[i, 0] = pos[i, 0]
+        out[i, 1] = frame_y(pos[i, 1], t, comoving)
+        out[i, 2] = pos[i, 2]
 
 
 # --- the second-order Taylor contraction of the far zone ---------------------------------------
@@ -256,11 +265,7 @@ def push_oseen(n, h, t0, pos, samples, graded):
     lay = graded.layout
     frame = graded.frame
     s = n % frame.shape[0]
-    t = t0 + n * h
-    for j in range(pos.shape[0]):
-        frame[s, j, 0] = pos[j, 0]
-        frame[s, j, 1] = frame_y(pos[j, 1], t, graded.comoving)
-        frame[s, j, 2] = pos[j, 2]
+    frame_positions(pos, t0 + n * h, graded.comoving, frame[s])
     if n >= 2 and n % 2 == 0:
         gb.push_linear(n, h, samples, gb.G_MEAN, graded.blocks, lay)
         gb.push_linear(n, h, frame, gb.X_MEAN, graded.blocks, lay)
@@ -664,11 +669,7 @@ def oseen_sum(n, tau, after_push, h, t0, nu, rho_f, pos, samples, graded, tail_c
     nb = pos.shape[0]
     scale = -1.0 / rho_f
     here = graded.here
-    t_abs = t0 + n * h + tau
-    for i in range(nb):
-        here[i, 0] = pos[i, 0]
-        here[i, 1] = frame_y(pos[i, 1], t_abs, graded.comoving)
-        here[i, 2] = pos[i, 2]
+    frame_positions(pos, t0 + n * h + tau, graded.comoving, here)
     m0 = max(0, n - 1 - lay.window)
     fb = gb.far_boundary(n + 1 if after_push else n, lay)
     lo = max(m0, fb)
@@ -789,11 +790,7 @@ def _stage_tail(n, tau, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail
     if m0 == 0:
         return
     here = graded.here
-    t_abs = t0 + n * h + tau
-    for i in range(pos.shape[0]):
-        here[i, 0] = pos[i, 0]
-        here[i, 1] = frame_y(pos[i, 1], t_abs, graded.comoving)
-        here[i, 2] = pos[i, 2]
+    frame_positions(pos, t0 + n * h + tau, graded.comoving, here)
     scale = -1.0 / rho_f
     edge = (n - m0) * h
     if tau > 0.0:

@@ -28,7 +28,7 @@ import math
 
 from swimhpc.beads import graded_history
 from swimhpc.compiled import njit
-from swimhpc.physics import dynamic_oseen, shaking
+from swimhpc.physics import dynamic_oseen
 
 
 @njit(inline="always")
@@ -275,15 +275,6 @@ def _oseen_exponential(n, stage, pos, scale, samples, expo, out):
 
 
 @njit
-def frame_y(y, comoving, t):
-    """The y coordinate of the separation's frame at time t: y - X0(t) in the frame co-moving
-    with the liquid (retarded-comoving; X0 = int_0^t u0, eq. flow), y in the lab frame."""
-    if comoving is None:
-        return y
-    return y - shaking.displacement_at(t, comoving.amplitude, comoving.omega, comoving.eps)
-
-
-@njit
 def _separation(pos, i, j, s1, s2, retarded, t):
     """r_i(t) - r_j at the interval [t_m, t_m+1] (s1, s2 its slots): current, or retarded with
     the mean of the stored frame positions of the interval's ends (arguments.Retarded)."""
@@ -291,7 +282,8 @@ def _separation(pos, i, j, s1, s2, retarded, t):
         return pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], pos[i, 2] - pos[j, 2]
     ph = retarded.positions
     rx = pos[i, 0] - 0.5 * (ph[s1, j, 0] + ph[s2, j, 0])
-    ry = frame_y(pos[i, 1], retarded.comoving, t) - 0.5 * (ph[s1, j, 1] + ph[s2, j, 1])
+    ry = graded_history.frame_y(pos[i, 1], t, retarded.comoving) - 0.5 * (ph[s1, j, 1]
+                                                                          + ph[s2, j, 1])
     rz = pos[i, 2] - 0.5 * (ph[s1, j, 2] + ph[s2, j, 2])
     return rx, ry, rz
 
@@ -388,11 +380,7 @@ def push_oseen(n, h, t0, pos, forces, oseen):
 def _push_positions(s, pos, retarded, t):
     if retarded is None:
         return
-    ph = retarded.positions
-    for j in range(pos.shape[0]):
-        ph[s, j, 0] = pos[j, 0]
-        ph[s, j, 1] = frame_y(pos[j, 1], retarded.comoving, t)
-        ph[s, j, 2] = pos[j, 2]
+    graded_history.frame_positions(pos, t, retarded.comoving, retarded.positions[s])
 
 
 @njit

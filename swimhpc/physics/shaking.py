@@ -31,6 +31,12 @@ def displacement_at(t: float, amplitude: float, omega: float, eps: float) -> flo
                         + eps * math.sin(2.0 * omega * t) / (2.0 * omega))
 
 
+def displacement_amplitude(amplitude: float, omega: float, eps: float) -> float:
+    """The largest deviation of the displacement from its mean U/w over a period: at most
+    |U| (1 + |eps|/2) / w (the two terms' amplitudes added)."""
+    return abs(amplitude) * (1.0 + 0.5 * abs(eps)) / omega
+
+
 def displacement(t, amplitude: float, omega: float, eps: float):
     """int_0^t u0(t') dt' (numpy, vectorised; the formula of :func:`displacement_at`)."""
     t = np.asarray(t, dtype=float)

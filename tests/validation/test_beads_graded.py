@@ -40,6 +40,13 @@ CASES = {"tetra160": ("tetrahedron_up", {"shaking.amplitude": 160 * 0.0300,
          "ring": ("ring", {"shaking.amplitude": 5.1, "shaking.asymmetry": 1.0})}
 
 
+def _fitted_v_n(scene, run, periods, transient):
+    """v_n of an advanced run by the solver's protocol (fit over periods transient..periods)."""
+    s = run.samples()
+    T = scene.shaking["period"]
+    return mean_velocity(s["time"], s["y_c"], fit_window(T, periods, transient), T)["v_n"]
+
+
 def _v_n(scenes_dir, case, scheme, separation, periods, transient, window):
     shape, over = CASES[case]
     scene = swimhpc.load_scene(scenes_dir / f"{shape}.toml", {
@@ -48,9 +55,7 @@ def _v_n(scenes_dir, case, scheme, separation, periods, transient, window):
         "numerics.history_window": window, "model.oseen_separation": separation})
     run = Run(scene)
     run.advance()
-    s = run.samples()
-    T = scene.shaking["period"]
-    return mean_velocity(s["time"], s["y_c"], fit_window(T, periods, transient), T)["v_n"]
+    return _fitted_v_n(scene, run, periods, transient)
 
 
 def _compare(scenes_dir, case, separation, periods, transient, window):
@@ -119,9 +124,7 @@ def test_the_extrapolated_oseen_sum_matches_every_stage(scenes_dir, window):
     for every_stage in (True, None):
         scene, run = _graded_run(scenes_dir, 1e-3, 3, window, every_stage)
         run.advance()
-        s = run.samples()
-        T = scene.shaking["period"]
-        got.append(mean_velocity(s["time"], s["y_c"], fit_window(T, 3, 1), T)["v_n"])
+        got.append(_fitted_v_n(scene, run, 3, 1))
     diff = abs(got[1] - got[0]) / V_S["tetrahedron_up"]
     print(f"window {window} T: extrapolated vs every stage: |diff| = {diff:.1e} v_s")
     assert diff <= 1e-4
@@ -164,9 +167,7 @@ def _v_n_far(scenes_dir, u_over_v_s, far_periods, expansion):
         run.advance()
     finally:
         gl.FAR_PERIODS, gl.FAR_EXPANSION = saved
-    s = run.samples()
-    T = scene.shaking["period"]
-    return mean_velocity(s["time"], s["y_c"], fit_window(T, 40, 10), T)["v_n"]
+    return _fitted_v_n(scene, run, 40, 10)
 
 
 def test_the_lab_frame_far_zone_is_accurate_at_large_amplitude(scenes_dir):
