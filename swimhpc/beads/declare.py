@@ -12,7 +12,6 @@ import math
 from swimhpc.effects import Buffer, Effect, SolverSpec
 from swimhpc.errors import SceneError
 from swimhpc.observables import decimation
-from swimhpc.physics.shaking import displacement_amplitude
 from swimhpc.scene.fields import REQUIRED, Field
 from swimhpc.scene.registry import register
 from swimhpc.scene.schema import BEAD_SHAPES, TIME
@@ -69,6 +68,7 @@ def far_zone_periods(scene) -> float:
     graded_layout.FAR_PERIODS (the co-moving frame removes the liquid's oscillation; the
     current separation has no delta)."""
     from swimhpc.beads import graded_layout as gl
+    from swimhpc.physics.shaking import displacement_amplitude  # compiled module: not at import
 
     if scene.model["oseen_separation"] != "retarded":
         return gl.FAR_PERIODS
