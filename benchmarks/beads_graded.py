@@ -9,6 +9,7 @@ window convergence of the retarded variants.
     python benchmarks/beads_graded.py extrapolation  # Oseen sum at every stage vs extrapolated
     python benchmarks/beads_graded.py parts         # in-kernel microseconds of each part
     python benchmarks/beads_graded.py basset-cover  # the Basset cover vs the exact sums
+    python benchmarks/beads_graded.py far-cost      # where a window's far zone pays
 
 Scenes: the paper's tetrahedron (▲, rho/rho_f = 15, ``pair`` springs) at U = 4.8 and 7.5
 (U/v_s = 160 and 250 with v_s = 0.0300, the 12-period v_s of docs/REPRODUCTION.md) and the
@@ -127,7 +128,7 @@ def cost(args) -> None:
             else:
                 c = step_cost(sc, start, steps, args.repeats)
             mode = "-" if scheme != "graded" else (
-                "every stage" if R.oseen_every_stage(sc) else "extrapol.")
+                "every stage" if R.graded_every_stage(sc) else "extrapol.")
         finally:
             R.EVERY_STAGE = None
         results[(scheme, sep, w, every_stage)] = (c, mode)
@@ -213,6 +214,47 @@ def far_zone(args) -> None:
         for label, v, sec in got:
             print(f"{case:10s} {sep:18s} {dt:8.2e} {label:>16s} {v:12.5e} "
                   f"{(v - got[-1][1]) / UNIT[case]:+9.1e} {sec:6.1f}", flush=True)
+
+
+def far_cost(args) -> None:
+    """Cost per step with and without the dynamic Oseen far zone (▲ U/v_s = 250, the paper's
+    dt = 2.5e-4; the far zone from declare.far_zone_periods: 5.5 T lab, 4 T co-moving) for
+    windows of 8, 12 and 16 T and the whole history of a 12-period run, measured over two
+    periods after the window has filled: where a window's far zone starts to pay
+    (graded_layout.FAR_WINDOW_BLOCKS, which the default layout applies; here both layouts are
+    forced)."""
+    from swimhpc.beads import declare
+
+    dt, T = 2.5e-4, 0.4
+    spp = int(round(T / dt))
+    rows = [("retarded", 8, 12), ("retarded-comoving", 8, 12), ("retarded", 12, 16),
+            ("retarded", 16, 20), ("retarded", 12, 12)]
+    print(f"# cost per step with / without the far zone, ▲ U/v_s = 250, dt = {dt}; load "
+          f"{load()} ({bc.machine()})")
+    print(f"{'separation':18s} {'window':>7s} {'run':>4s} {'far from':>9s} {'with':>7s} "
+          f"{'without':>8s}  (us per step)")
+    saved = gl.FAR_PERIODS, gl.FAR_EXPANSION, gl.FAR_WINDOW_BLOCKS
+    for sep, w, periods in rows:
+        sc = scene("tetra250", **{"numerics.dt": dt, "numerics.periods": periods,
+                                  "numerics.transient_periods": 1, "numerics.history": "graded",
+                                  "model.oseen_separation": sep,
+                                  "numerics.history_window": float(w)})
+        got = []
+        for far in (True, False):
+            gl.FAR_WINDOW_BLOCKS = 2
+            if not far:
+                gl.FAR_PERIODS, gl.FAR_EXPANSION = 0.0, math.inf
+            try:
+                start = declare.graded_cover(sc).far * dt / T
+                R.integrate(sc.replace({"numerics.periods": 1,
+                                        "numerics.transient_periods": 0}))
+                got.append((start, step_cost(sc, (periods - 3) * spp, 2 * spp,
+                                             args.repeats)))
+            finally:
+                gl.FAR_PERIODS, gl.FAR_EXPANSION, gl.FAR_WINDOW_BLOCKS = saved
+        label = "run" if w >= periods else f"{w} T"
+        print(f"{sep:18s} {label:>7s} {periods:4d} {got[0][0]:7.1f} T {got[0][1] * 1e6:7.1f} "
+              f"{got[1][1] * 1e6:8.1f}", flush=True)
 
 
 def parts(args) -> None:
@@ -438,6 +480,8 @@ def main(argv=None) -> None:
     p.add_argument("--window", type=float, default=0.0,
                    help="history_window in periods (0: the whole history)")
     sub.add_parser("basset-cover")
+    fc = sub.add_parser("far-cost")
+    fc.add_argument("--repeats", type=int, default=3)
     z = sub.add_parser("far-zone")
     z.add_argument("--periods", type=int, default=40)
     z.add_argument("--transient", type=int, default=10)
@@ -456,7 +500,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     {"cost": cost, "convergence": convergence, "accuracy": accuracy,
      "extrapolation": extrapolation, "parts": parts,
-     "basset-cover": basset_cover, "far-zone": far_zone}[args.what](args)
+     "basset-cover": basset_cover, "far-zone": far_zone, "far-cost": far_cost}[args.what](args)
 
 
 if __name__ == "__main__":

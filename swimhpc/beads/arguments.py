@@ -238,8 +238,9 @@ class FarOseen(NamedTuple):
     start: float          # S0: the lag of the fits' origin (exponentials e^{-lambda (s - S0)})
     coef: Array           # (U, 6, K): p, p_u, p_uu, F, F_u, F_uu on a uniform grid in u = r^2
     du: float             # grid step in u
-    inside: Array         # (K, n, 30) [oseen_far_inside]: intervals that entered the far zone
-    outside: Array        # (K, n, 30) [oseen_far_outside]: of those, the ones that left the window
+    sums: Array           # (K, n, 30) [oseen_far_sums]: the intervals in the far zone and the
+                          # window (those that entered, less those that left the window)
+    leave: Array          # (K,) the weights of the interval leaving the window (lag W h)
     centre: Array         # (n, 3) [oseen_far_centre]: sum of the frame positions of the last period
     moments: Array        # (n, 30, K) [oseen_far_moments] scratch: recentred moments
     centres: Array        # (n, 3) [oseen_far_centres] scratch: the expansion points
@@ -275,8 +276,8 @@ class FarBasset(NamedTuple):
     weight: Array         # (K,) c_k (1 - e^{-lambda h}) / lambda
     rates: Array          # (K,) lambda
     start: float          # S0
-    inside: Array         # (K, n, 3) [basset_far_inside]
-    outside: Array        # (K, n, 3) [basset_far_outside]
+    sums: Array           # (K, n, 3) [basset_far_sums]: as FarOseen.sums
+    leave: Array          # (K,) the weights of the interval leaving the window (lag W h)
     factors: Array        # (2, K + 1) [basset_far_factors] scratch: e^{-lambda tau} of the
                           # last two stage offsets tau, tau + 1 in column K (0: empty)
 
@@ -284,7 +285,10 @@ class FarBasset(NamedTuple):
 class GradedBasset(NamedTuple):
     layout: Layout
     blocks: Array         # (cap + 1, ring, n, 2, 3) [basset_blocks]
+    past: Array           # (3, n, 3) [basset_past]: I_i at the last three steps' stage 0
+    past_t: Array         # (3,) [basset_past_t]: their times (from the run's start)
     pieces: Array         # (P, 4) int64 [basset_pieces] scratch: the cover
     nodes: Array          # (3, 2P) [basset_nodes] scratch: lag, weight, offset of the block nodes
     index: Array          # (2P, 2) int64 [basset_index] scratch: level and ring slot of each node
     far: Optional         # FarBasset or None
+    every_stage: bool     # evaluate at every stage (tests of the extrapolation)

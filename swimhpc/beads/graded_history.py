@@ -37,18 +37,23 @@ Three zones of lags, newest first (:func:`graded_blocks.cover`):
    beyond 4 T: 2e-5 of the period-mean disturbance (beyond 2 T: 7e-5). delta holds the
    frames' oscillation and the drift since t': in the lab frame the far zone starts where
    the liquid's displacement allows (declare.far_zone_periods; from 4 T it was off by 1.1 v_s
-   at U/v_s = 500 on the tetrahedron, benchmarks/beads_graded.py far-zone).
+   at U/v_s = 500 on the tetrahedron, benchmarks/beads_graded.py far-zone). A window shorter
+   than the run has a far zone only if it reaches graded_layout.FAR_WINDOW_BLOCKS cap blocks
+   beyond its start (where it pays: benchmarks/beads_graded.py far-cost). The accumulators
+   hold the intervals in the far zone and in the window: the one leaving the window (lag
+   always W h, fixed weights) is subtracted at each step.
 3. **Tail** (finite ``history_window`` only): the window scheme's model, the mean signal of
    the period before the window at the current separation (Basset: by parts).
 
 The Basset memory has a cover of its own (graded_layout.basset_layout_for: the kernel
 s^(-1/2) needs no expansion and has no length scale, so blocks of at most 8 intervals and from
 BASSET_FAR = 64 intervals the exponential fit of :func:`history.far_basset_exponentials` on
-[64 h, t_end]) and is evaluated at every Runge-Kutta stage. The dynamic Oseen sum is
-evaluated at stage 0 every ``every`` steps (graded_layout.evaluation_every, about T/400) and
+[64 h, t_end]); it is evaluated at stage 0 of every step and extrapolated quadratically to
+the later stages (:func:`basset_disturbance`, error ~ h^1.65: the sum is piecewise smooth in
+t). The dynamic Oseen sum is evaluated at stage 0 every ``every`` steps (graded_layout.evaluation_every, about T/400) and
 extrapolated quadratically from the last three evaluations to the other stages and steps
 (the first three evaluations, and every stage with ``every_stage``, which only benchmarks and
-tests force, are exact: :func:`swimhpc.beads.run.oseen_every_stage`). With a window shorter
+tests force, are exact: :func:`swimhpc.beads.run.graded_every_stage`). With a window shorter
 than the run only the window's lags [h, (n - m0) h] are extrapolated; the start
 [t_m0, t_m0 + tau] of its oldest interval m0 and the tail beyond it are added exactly at each
 stage (:func:`_stage_tail`): within a step the exact sum keeps the window's edge at t_m0, so
@@ -200,15 +205,14 @@ def _interval_moments(samples, frame, m, j, out):
 
 
 @njit
-def _feed(acc, far, samples, frame, first, end, lag_end, tmp, fk):
-    """acc[k] += w_k(m) (moments of interval m) for the intervals m in [first, end), w_k(m) =
-    int over interval m of e^{-lambda_k (s - S0)} ds, lag_end the lag of the newer end of
-    interval end - 1 (t - t_end); older intervals by the recurrence w_k(m - 1) = w_k(m)
-    e^{-lambda_k h} (one exp per exponential, not per interval)."""
+def _feed(acc, far, samples, frame, first, end, fk):
+    """acc[k] += w_k(m) (moments of interval m) for the intervals m in [first, end), fk the
+    weights w_k(end - 1) of the newest, w_k(m) = int over interval m of e^{-lambda_k (s - S0)}
+    ds; older intervals by the recurrence w_k(m - 1) = w_k(m) e^{-lambda_k h} (one exp per
+    exponential, not per interval). fk is overwritten."""
     nb = samples.shape[1]
     K = far.rates.shape[0]
-    for k in range(K):
-        fk[k] = far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start))
+    tmp = far.work[16:16 + MOMENTS]
     for m in range(end - 1, first - 1, -1):
         for j in range(nb):
             _interval_moments(samples, frame, m, j, tmp)
@@ -222,31 +226,33 @@ def _feed(acc, far, samples, frame, first, end, lag_end, tmp, fk):
 
 @njit
 def _push_far(n, h, samples, frame, lay, far):
-    """After the sample of step n: advance the far-zone accumulators to t_n, let the cap block
-    that crossed the far boundary in, and (finite window) the interval that left the window
-    out; the running sum of the last period's positions for the centre. The accumulator of
-    what left the window is zero (and not decayed) until the first interval leaves."""
+    """After the sample of step n: advance the far-zone sums to t_n, let the cap block that
+    crossed the far boundary in and (finite window) take the interval that left the window
+    out -- its lag is always W h, so its weights far.leave are fixed; the running sum of the
+    last period's positions for the centre."""
     if far is None:
         return
     nb = samples.shape[1]
     L = samples.shape[0]
+    K = far.rates.shape[0]
     m_out = n - 1 - lay.window
-    for k in range(far.rates.shape[0]):
+    for k in range(K):
         e = far.decay[k]
         for j in range(nb):
             for q in range(MOMENTS):
-                far.inside[k, j, q] *= e
-            if m_out > 0:
-                for q in range(MOMENTS):
-                    far.outside[k, j, q] *= e
-    tmp = far.work[16:16 + MOMENTS]
+                far.sums[k, j, q] *= e
     fk = far.work[64:]
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
     if new > old:
-        _feed(far.inside, far, samples, frame, old, new, (n - new) * h, tmp, fk)
+        lag_end = (n - new) * h
+        for k in range(K):
+            fk[k] = far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start))
+        _feed(far.sums, far, samples, frame, old, new, fk)
     if m_out >= 0 and m_out < new:
-        _feed(far.outside, far, samples, frame, m_out, m_out + 1, (n - m_out - 1) * h, tmp, fk)
+        for k in range(K):
+            fk[k] = -far.leave[k]
+        _feed(far.sums, far, samples, frame, m_out, m_out + 1, fk)
     s = n % L
     for j in range(nb):
         for d in range(3):
@@ -285,6 +291,7 @@ def push_basset(n, h, samples, graded):
 
 @njit
 def _push_basset_far(n, h, samples, lay, far):
+    """As _push_far for the slip derivative (the interval leaving the window: far.leave)."""
     if far is None:
         return
     nb = samples.shape[1]
@@ -293,20 +300,24 @@ def _push_basset_far(n, h, samples, lay, far):
         e = far.decay[k]
         for j in range(nb):
             for d in range(3):
-                far.inside[k, j, d] *= e
-            if m_out > 0:
-                for d in range(3):
-                    far.outside[k, j, d] *= e
+                far.sums[k, j, d] *= e
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
     for m in range(old, new):
-        _feed_slip(far.inside, far, samples, m, (n - m - 1) * h, h)
+        _feed_slip(far, samples, m, (n - m - 1) * h, h)
     if m_out >= 0 and m_out < new:
-        _feed_slip(far.outside, far, samples, m_out, (n - m_out - 1) * h, h)
+        L = samples.shape[0]
+        a = samples[m_out % L]
+        b = samples[(m_out + 1) % L]
+        for k in range(far.rates.shape[0]):
+            w = far.leave[k]
+            for j in range(nb):
+                for d in range(3):
+                    far.sums[k, j, d] -= w * (b[j, d] - a[j, d])
 
 
 @njit
-def _feed_slip(acc, far, samples, m, lag_end, h):
+def _feed_slip(far, samples, m, lag_end, h):
     L = samples.shape[0]
     a = samples[m % L]
     b = samples[(m + 1) % L]
@@ -314,7 +325,7 @@ def _feed_slip(acc, far, samples, m, lag_end, h):
         w = far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start)) / h
         for j in range(a.shape[0]):
             for d in range(3):
-                acc[k, j, d] += w * (b[j, d] - a[j, d])
+                far.sums[k, j, d] += w * (b[j, d] - a[j, d])
 
 
 # --- the near zones: fine intervals and blocks, 2-point Gauss in time -----------------------
@@ -522,7 +533,7 @@ def _far_sum(far, factor, centre_count, here, current, out, scale):
         c2_ = centres[j, 2]
         for k in range(K):
             for e in range(MOMENTS):
-                A[e] = factor[k] * (far.inside[k, j, e] - far.outside[k, j, e])
+                A[e] = factor[k] * far.sums[k, j, e]
             for b in range(3):
                 mom[j, b, k] = A[b]
                 mom[j, 3 + b, k] = A[3 + b] - c0 * A[b]
@@ -695,7 +706,8 @@ def oseen_sum(n, tau, after_push, h, t0, nu, rho_f, pos, samples, graded, tail_c
         _single_interval(n - 1, tau / h, h, h + tau, nu, samples, graded.frame, here,
                          graded.current, scale, out, graded.table)
     if fb > m0:
-        _oseen_far(n, tau, after_push, h, nu, m0, samples, graded, graded.far, scale, out)
+        _oseen_far(n, tau, after_push, h, nu, n - 1 - lay.window, samples, graded, graded.far,
+                   scale, out)
     _oseen_tail(n * h + tau, (n - m0) * h + tau, here, tail_count, tail_force, nu, scale,
                 graded.table, out)
 
@@ -719,7 +731,7 @@ def _oseen_tail(t, lag, here, tail_count, tail_force, nu, scale, table, out):
 
 
 @njit
-def _oseen_far(n, tau, after_push, h, nu, m0, samples, graded, far, scale, out):
+def _oseen_far(n, tau, after_push, h, nu, m_out, samples, graded, far, scale, out):
     """The far zone's part of oseen_sum (nothing without a far zone)."""
     if far is None:
         return
@@ -730,10 +742,38 @@ def _oseen_far(n, tau, after_push, h, nu, m0, samples, graded, far, scale, out):
         factor[k] = math.exp(-far.rates[k] * tau) if after_push else far.decay[k]
     count_c = min(n + 1 if after_push else n, graded.layout.period)
     _far_sum(far, factor, count_c, here, graded.current, out, scale)
-    if after_push and m0 > 0:
-        # the window's oldest interval m0 already left the far zone's accumulators
-        _single_interval(m0, 1.0, (n - m0 - 1) * h + tau, (n - m0) * h + tau, nu, samples,
-                         graded.frame, here, graded.current, scale, out, graded.table)
+    if after_push and m_out >= 0:
+        # the window's oldest interval m_out = n - 1 - W left the far zone's sums at this
+        # step's push (_push_far)
+        _single_interval(m_out, 1.0, (n - m_out - 1) * h + tau, (n - m_out) * h + tau, nu,
+                         samples, graded.frame, here, graded.current, scale, out, graded.table)
+
+
+@njit
+def _remember(past, past_t, t, value):
+    """Keep ``value`` (n, 3) at time t as the newest of the last three evaluations."""
+    for i in range(value.shape[0]):
+        for d in range(3):
+            past[0, i, d] = past[1, i, d]
+            past[1, i, d] = past[2, i, d]
+            past[2, i, d] = value[i, d]
+    past_t[0] = past_t[1]
+    past_t[1] = past_t[2]
+    past_t[2] = t
+
+
+@njit
+def _extrapolate(past, past_t, t, out):
+    """out = the quadratic Lagrange extrapolation to t of the last three evaluations."""
+    a = past_t[0]
+    b = past_t[1]
+    c = past_t[2]
+    la = (t - b) * (t - c) / ((a - b) * (a - c))
+    lb = (t - a) * (t - c) / ((b - a) * (b - c))
+    lc = (t - a) * (t - b) / ((c - a) * (c - b))
+    for i in range(out.shape[0]):
+        for d in range(3):
+            out[i, d] = la * past[0, i, d] + lb * past[1, i, d] + lc * past[2, i, d]
 
 
 @njit
@@ -743,22 +783,12 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
     a multiple of graded.every (stage 0) and kept with its time in graded.past; any other
     time is the quadratic Lagrange extrapolation from the last three evaluations. The first
     3 every steps (and every step with every_stage) evaluate exactly at every stage."""
-    past = graded.past
-    past_t = graded.past_t
-    nb = pos.shape[0]
     m = graded.every
     if stage == 0 and n % m == 0:
         # the window's part only: the tail is added exactly at every stage (below)
         oseen_sum(n, 0.0, False, h, t0, nu, rho_f, pos, samples, graded, 0.0,
                   tail_force, out)
-        for i in range(nb):
-            for d in range(3):
-                past[0, i, d] = past[1, i, d]
-                past[1, i, d] = past[2, i, d]
-                past[2, i, d] = out[i, d]
-        past_t[0] = past_t[1]
-        past_t[1] = past_t[2]
-        past_t[2] = n * h
+        _remember(graded.past, graded.past_t, n * h, out)
         _stage_tail(n, 0.0, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force,
                     out)
         return
@@ -766,16 +796,7 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
         oseen_sum(n, tau, stage != 0, h, t0, nu, rho_f, pos, samples, graded, tail_count,
                   tail_force, out)
         return
-    t = n * h + tau
-    a = past_t[0]
-    b = past_t[1]
-    c = past_t[2]
-    la = (t - b) * (t - c) / ((a - b) * (a - c))
-    lb = (t - a) * (t - c) / ((b - a) * (b - c))
-    lc = (t - a) * (t - b) / ((c - a) * (c - b))
-    for i in range(nb):
-        for d in range(3):
-            out[i, d] = la * past[0, i, d] + lb * past[1, i, d] + lc * past[2, i, d]
+    _extrapolate(graded.past, graded.past_t, n * h + tau, out)
     _stage_tail(n, tau, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force,
                 out)
 
@@ -870,15 +891,61 @@ def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip
             for d in range(3):
                 out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
     if fb > m0:
-        _basset_far(n, tau, after_push, h, m0, samples, graded.far, out)
-    if m0 > 0 and tail_count > 0.0:
-        # tail [0, t_m0] by parts with the mean slip wbar of the period before t_m0
-        sc = 1.0 / math.sqrt(t - m0 * h)
-        st = 1.0 / math.sqrt(t)
-        for i in range(nb):
+        _basset_far(n, tau, after_push, h, n - 1 - lay.window, samples, graded.far, out)
+    _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out)
+
+
+@njit
+def _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out):
+    """out += the window scheme's tail [0, t_m0] by parts, with the mean slip wbar of the
+    period before t_m0 (nothing without a window or a tail, m0 = 0 or count 0)."""
+    if m0 <= 0 or tail_count <= 0.0:
+        return
+    L = samples.shape[0]
+    sc = 1.0 / math.sqrt(t - m0 * h)
+    st = 1.0 / math.sqrt(t)
+    for i in range(out.shape[0]):
+        for d in range(3):
+            wbar = tail_slip[i, d] / tail_count
+            out[i, d] += (samples[m0 % L, i, d] - wbar) * sc + (wbar - w0[i, d]) * st
+
+
+@njit
+def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_slip, out):
+    """I_i at stage ``stage`` (t = t_n + tau), as :func:`oseen_disturbance` with an
+    evaluation every step: basset_sum at stage 0 (the window's lags [h, (n - m0) h], kept in
+    graded.past), the later stages extrapolated quadratically from the last three steps, plus
+    at every stage the start [t_m0, t_m0 + tau] of the window's oldest interval and the tail
+    (:func:`_basset_stage_tail`). The first three steps (and every step with every_stage) are
+    exact at every stage. The sum is smooth in t (lags >= h: no singularity), so the error is
+    ~ h^3 d_ttt I, far below the scheme's O(h^2) (benchmarks/beads_graded.py extrapolation)."""
+    if stage == 0:
+        basset_sum(n, 0.0, False, h, samples, w0, graded, 0.0, tail_slip, out)
+        _remember(graded.past, graded.past_t, n * h, out)
+        _basset_stage_tail(n, 0.0, h, samples, w0, graded.layout, tail_count, tail_slip, out)
+        return
+    if graded.every_stage or n < 3:
+        basset_sum(n, tau, True, h, samples, w0, graded, tail_count, tail_slip, out)
+        return
+    _extrapolate(graded.past, graded.past_t, n * h + tau, out)
+    _basset_stage_tail(n, tau, h, samples, w0, graded.layout, tail_count, tail_slip, out)
+
+
+@njit
+def _basset_stage_tail(n, tau, h, samples, w0, lay, tail_count, tail_slip, out):
+    """out += what a window shorter than the run adds at t_n + tau to the extrapolated lags
+    [h, (n - m0) h]: the start [t_m0, t_m0 + tau] of interval m0 (w' constant on it) and the
+    tail (:func:`_basset_tail`)."""
+    m0 = max(0, n - 1 - lay.window)
+    if m0 == 0:
+        return
+    L = samples.shape[0]
+    if tau > 0.0:
+        wgt = 2.0 * _sqrt_gap((n - m0) * h + tau, (n - m0) * h) / h
+        for i in range(out.shape[0]):
             for d in range(3):
-                wbar = tail_slip[i, d] / tail_count
-                out[i, d] += (samples[m0 % L, i, d] - wbar) * sc + (wbar - w0[i, d]) * st
+                out[i, d] += wgt * (samples[(m0 + 1) % L, i, d] - samples[m0 % L, i, d])
+    _basset_tail(n * h + tau, m0, h, samples, w0, tail_count, tail_slip, out)
 
 
 @njit
@@ -901,7 +968,7 @@ def _stage_factors(far, tau):
 
 
 @njit
-def _basset_far(n, tau, after_push, h, m0, samples, far, out):
+def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
     """The far zone's part of basset_sum (nothing without a far zone)."""
     if far is None:
         return
@@ -912,13 +979,14 @@ def _basset_far(n, tau, after_push, h, m0, samples, far, out):
         f = fac[kk]
         for i in range(nb):
             for d in range(3):
-                out[i, d] += f * (far.inside[kk, i, d] - far.outside[kk, i, d])
-    if after_push and m0 > 0:
-        # the window's oldest interval m0 already left the far zone's accumulators
-        wgt = 2.0 * _sqrt_gap((n - m0) * h + tau, (n - m0 - 1) * h + tau) / h
+                out[i, d] += f * far.sums[kk, i, d]
+    if after_push and m_out >= 0:
+        # the window's oldest interval m_out = n - 1 - W left the far zone's sums at this
+        # step's push (_push_basset_far)
+        wgt = 2.0 * _sqrt_gap((n - m_out) * h + tau, (n - m_out - 1) * h + tau) / h
         for i in range(nb):
             for d in range(3):
-                out[i, d] += wgt * (samples[(m0 + 1) % L, i, d] - samples[m0 % L, i, d])
+                out[i, d] += wgt * (samples[(m_out + 1) % L, i, d] - samples[m_out % L, i, d])
 
 
 @njit(fastmath=True)
@@ -964,9 +1032,10 @@ def far_oseen(lay: Layout, buf: dict, dt: float, t_end: float, nu: float, r_max:
     start = lay.far * dt
     lam, coef, du, err = history.far_oseen_exponentials(start, max(t_end, 2.0 * start), terms,
                                                         nu, r_max)
-    far = FarOseen(decay=np.exp(-lam * dt), weight=-np.expm1(-lam * dt) / lam, rates=lam,
-                   start=start, coef=np.ascontiguousarray(coef), du=du,
-                   inside=buf["oseen_far_inside"], outside=buf["oseen_far_outside"],
+    weight = -np.expm1(-lam * dt) / lam
+    far = FarOseen(decay=np.exp(-lam * dt), weight=weight, rates=lam, start=start,
+                   coef=np.ascontiguousarray(coef), du=du, sums=buf["oseen_far_sums"],
+                   leave=_leaving(weight, lam, lay, dt, start, 1.0),
                    centre=buf["oseen_far_centre"], moments=buf["oseen_far_moments"],
                    centres=buf["oseen_far_centres"], work=buf["oseen_far_work"],
                    cf=buf["oseen_far_cf"], m0=buf["oseen_far_m0"], m1=buf["oseen_far_m1"],
@@ -984,10 +1053,19 @@ def far_basset(lay: Layout, buf: dict, dt: float, t_end: float):
     terms = basset_far_terms(lay, int(round(t_end / dt)))
     start = lay.far * dt
     lam, c, err = history.far_basset_exponentials(start, max(t_end, 2.0 * start), terms)
-    far = FarBasset(decay=np.exp(-lam * dt), weight=c * -np.expm1(-lam * dt) / lam, rates=lam,
-                    start=start, inside=buf["basset_far_inside"],
-                    outside=buf["basset_far_outside"], factors=buf["basset_far_factors"])
+    weight = c * -np.expm1(-lam * dt) / lam
+    far = FarBasset(decay=np.exp(-lam * dt), weight=weight, rates=lam, start=start,
+                    sums=buf["basset_far_sums"], leave=_leaving(weight, lam, lay, dt, start, dt),
+                    factors=buf["basset_far_factors"])
     return far, err
+
+
+def _leaving(weight, lam, lay: Layout, dt: float, start: float, per: float) -> np.ndarray:
+    """The far-zone weights of the interval leaving a window of lay.window intervals (lag
+    W h at its newer end), divided by ``per`` (the Basset sums hold the slip difference over
+    h); unused where the window is the whole run (nothing leaves)."""
+    lag = lay.window * dt
+    return weight * np.exp(-lam * np.maximum(lag - start, 0.0)) / per
 
 
 def graded_oseen(lay: Layout, buf: dict, far, *, current: bool, comoving, every: int = 1,
@@ -1000,6 +1078,8 @@ def graded_oseen(lay: Layout, buf: dict, far, *, current: bool, comoving, every:
         every_stage=bool(every_stage), far=far)
 
 
-def graded_basset(lay: Layout, buf: dict, far) -> GradedBasset:
-    return GradedBasset(layout=lay, blocks=buf["basset_blocks"], pieces=buf["basset_pieces"],
-                        nodes=buf["basset_nodes"], index=buf["basset_index"], far=far)
+def graded_basset(lay: Layout, buf: dict, far, *, every_stage: bool = False) -> GradedBasset:
+    return GradedBasset(layout=lay, blocks=buf["basset_blocks"], past=buf["basset_past"],
+                        past_t=buf["basset_past_t"], pieces=buf["basset_pieces"],
+                        nodes=buf["basset_nodes"], index=buf["basset_index"], far=far,
+                        every_stage=bool(every_stage))

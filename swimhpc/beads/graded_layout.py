@@ -68,7 +68,7 @@ CAP_FRACTION = 0.125
 FAR_PERIODS = 4.0
 FAR_TERMS = 14
 #: the dynamic Oseen sum without a tail model is evaluated about every EVAL_FRACTION T (every
-#: step at dt >= T/400) and extrapolated in between (swimhpc.beads.run.oseen_every_stage)
+#: step at dt >= T/400) and extrapolated in between (swimhpc.beads.run.graded_every_stage)
 EVAL_FRACTION = 1.0 / 400.0
 #: the Basset memory's own cover: its kernel s^(-1/2) has no length scale to resolve (no
 #: separation), so its far zone -- exponentials, exact in the slip -- starts at BASSET_FAR
@@ -100,12 +100,32 @@ def far_periods(period: float, amplitude: float, nu: float) -> float:
     return max(FAR_PERIODS, s / period)
 
 
+#: a window shorter than the run has a far zone only if the window reaches FAR_WINDOW_BLOCKS
+#: cap blocks beyond its start (else blocks cover the whole window). The far zone of a window
+#: costs a fixed ~6 us per step (its evaluation, the decay of its sums, the cap blocks that
+#: enter and the interval that leaves the window) and saves ~0.04 us per cap block it
+#: replaces, so it pays from about 130 cap blocks (~10 T) beyond its start. Measured
+#: (benchmarks/beads_graded.py far-cost, ▲ U/v_s = 250, dt = 2.5e-4, cap blocks of 0.08 T, the
+#: far zone from 5.5 T lab, 4 T co-moving; 2026-12-24), us per step with / without it: 8 T
+#: window 34.4 / 26.9 (lab), 32.6 / 26.8 (co-moving); 12 T 33.1 / 29.9; 16 T (131 cap blocks
+#: beyond) 33.0 / 32.5. The whole history keeps the far zone from two cap blocks on: nothing
+#: leaves it, and a run of 40 periods spends most of its steps far beyond the break-even (at
+#: 9-11 T of a 12-period run it still costs 25.7 against 21.9)
+FAR_WINDOW_BLOCKS = 128
+
+
 def layout_for(dt: float, period: float, window_steps: int, run_steps: int,
                far: float = FAR_PERIODS) -> Layout:
     """The dynamic Oseen cover; ``far``: where its far zone starts, in periods
-    (:func:`far_periods`)."""
-    return make_layout(dt, period, window_steps, run_steps, fine=FINE, per_level=PER_LEVEL,
-                       cap_fraction=CAP_FRACTION, far_periods=far)
+    (:func:`far_periods`); none for a window shorter than the run that does not reach
+    FAR_WINDOW_BLOCKS cap blocks beyond it."""
+    lay = make_layout(dt, period, window_steps, run_steps, fine=FINE, per_level=PER_LEVEL,
+                      cap_fraction=CAP_FRACTION, far_periods=far)
+    if lay.far and window_steps < run_steps and (
+            window_steps < lay.far + FAR_WINDOW_BLOCKS * (1 << lay.cap_level)):
+        lay = make_layout(dt, period, window_steps, run_steps, fine=FINE,
+                          per_level=PER_LEVEL, cap_fraction=CAP_FRACTION, far_periods=0.0)
+    return lay
 
 
 def basset_layout_for(dt: float, period: float, window_steps: int, run_steps: int) -> Layout:
@@ -143,8 +163,7 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
            ("oseen_scratch", (16,), "float64", True)]
     if lay.far:
         K = terms
-        out += [("oseen_far_inside", (K, n, MOMENTS), "float64", False),
-                ("oseen_far_outside", (K, n, MOMENTS), "float64", False),
+        out += [("oseen_far_sums", (K, n, MOMENTS), "float64", False),
                 ("oseen_far_centre", (n, 3), "float64", False),
                 ("oseen_far_moments", (n, MOMENTS, K), "float64", True),
                 ("oseen_far_centres", (n, 3), "float64", True),
@@ -163,12 +182,13 @@ def basset_buffers(lay: Layout, n_beads: int, run_steps: int):
     terms = basset_far_terms(lay, run_steps)
     out = [("basset_blocks", (lay.cap_level + 1, ring_rows(lay), n_beads, 2, 3), "float64",
             False),
+           ("basset_past", (3, n_beads, 3), "float64", False),
+           ("basset_past_t", (3,), "float64", False),
            ("basset_pieces", (pieces, 4), "int64", True),
            ("basset_nodes", (3, 2 * pieces), "float64", True),
            ("basset_index", (2 * pieces, 2), "int64", True)]
     if lay.far:
-        out += [("basset_far_inside", (terms, n_beads, 3), "float64", False),
-                ("basset_far_outside", (terms, n_beads, 3), "float64", False),
+        out += [("basset_far_sums", (terms, n_beads, 3), "float64", False),
                 ("basset_far_factors", (2, terms + 1), "float64", True)]
     return out
 

@@ -145,8 +145,8 @@ def _basset_graded(n, tau, h, stage, basset, graded, window, out):
         tail = window.tail[1]
     else:
         tail = out                     # not read: count = 0
-    graded_history.basset_sum(n, tau, stage != 0, h, basset.samples, basset.initial_slip,
-                              graded, count, tail, out)
+    graded_history.basset_disturbance(n, tau, stage, h, basset.samples, basset.initial_slip,
+                                      graded, count, tail, out)
     return True
 
 

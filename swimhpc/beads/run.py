@@ -140,18 +140,21 @@ def hydro_of(scene, buf: dict) -> A.Hydro | None:
         matrix=buf["hydro_matrix"], system=buf["hydro_system"], rhs_copy=buf["rhs_copy"])
 
 
-#: the graded dynamic Oseen sum at every Runge-Kutta stage: False or None, no (the default:
-#: extrapolated); True forces every stage (benchmarks and tests compare the two)
+#: the graded sums at every Runge-Kutta stage: False or None, no (the default: extrapolated);
+#: True forces every stage (benchmarks and tests compare the two)
 EVERY_STAGE = None
 
 
-def oseen_every_stage(scene) -> bool:
-    """Whether the graded dynamic Oseen sum is evaluated at every Runge-Kutta stage (only when
-    forced by EVERY_STAGE) or every ``graded_layout.evaluation_every`` steps and extrapolated
-    quadratically in between (the default, with a window or the whole history). Measured
-    (benchmarks/beads_graded.py extrapolation, both retarded separations, dt = 1e-3 to
-    2.5e-4): the extrapolation moves v_n by at most 5e-6 v_s at U/v_s <= 250 (the whole
-    history, and windows of 0.5 to 8 T with their tail model) and 8.6e-5 v_s at 500."""
+def graded_every_stage(scene) -> bool:
+    """Whether the graded sums are evaluated at every Runge-Kutta stage (only when forced by
+    EVERY_STAGE), or extrapolated quadratically from their last three evaluations (the
+    default, with a window or the whole history): the dynamic Oseen sum evaluated every
+    ``graded_layout.evaluation_every`` steps, the Basset sum at every step's first stage.
+    Measured (benchmarks/beads_graded.py extrapolation, both retarded separations, dt = 1e-3
+    to 2.5e-4): the Oseen extrapolation moves v_n by at most 5e-6 v_s at U/v_s <= 250 (the
+    whole history, and windows of 0.5 to 8 T with their tail model) and 8.6e-5 v_s at 500;
+    the Basset extrapolation adds at most ... (docs/beads.md, "When the sums are
+    evaluated")."""
     return bool(EVERY_STAGE)
 
 
@@ -171,7 +174,7 @@ def _graded_parts(scene, buf: dict, fit: dict):
         far, err = gh.far_basset(lay_b, buf, dt, t_end)
         if far is not None:
             fit["errors"]["graded_basset_fit"] = err
-        basset = gh.graded_basset(lay_b, buf, far)
+        basset = gh.graded_basset(lay_b, buf, far, every_stage=graded_every_stage(scene))
     if eff["hydrodynamics"] == "dynamic-oseen":
         p, s = scene.particle, scene.shaking
         sep = scene.model["oseen_separation"]
@@ -185,7 +188,7 @@ def _graded_parts(scene, buf: dict, fit: dict):
         far, err = gh.far_oseen(lay, buf, dt, t_end, f["viscosity"] / f["density"], r_max)
         if far is not None:
             fit["errors"]["graded_oseen_fit"] = err
-        every_stage = oseen_every_stage(scene)
+        every_stage = graded_every_stage(scene)
         every = 1 if every_stage else gl.evaluation_every(dt, T)
         oseen = gh.graded_oseen(lay, buf, far, current=sep == "current",
                                 comoving=shaking_of(scene) if sep == "retarded-comoving"

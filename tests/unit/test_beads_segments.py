@@ -20,10 +20,12 @@ CASES = {
                                       "numerics.dt": 1e-3, "numerics.history": "window",
                                       "numerics.history_window": 0.5,
                                       "model.oseen_separation": "retarded-comoving"}),
-    # graded history (issue 12): blocks, the far zone from 4 T, a 5 T window with its tail
+    # graded history (issue 12): blocks, the far zone from 4 T, a 15 T window with its tail (a
+    # window gets a far zone only 128 cap blocks, 10.2 T here, beyond its start:
+    # graded_layout.FAR_WINDOW_BLOCKS)
     "tetrahedron graded comoving": ("tetrahedron_up", {
-        "numerics.periods": 6, "numerics.transient_periods": 1, "numerics.dt": 5e-4,
-        "numerics.history": "graded", "numerics.history_window": 5.0,
+        "numerics.periods": 16, "numerics.transient_periods": 1, "numerics.dt": 5e-4,
+        "numerics.history": "graded", "numerics.history_window": 15.0,
         "model.oseen_separation": "retarded-comoving"}),
     # full history of the Basset force with an initial slip (w0 != 0: its jump term)
     "bead full history": ("bead", {"numerics.periods": 3, "numerics.transient_periods": 1,
@@ -77,9 +79,9 @@ def test_checkpoint_is_the_non_scratch_buffers(scenes_dir):
 def test_graded_checkpoint_holds_its_blocks_and_far_zone(scenes_dir):
     run = Run(_scene(scenes_dir, "tetrahedron graded comoving"))
     state = set(run.state())
-    assert {"oseen_frame", "oseen_blocks", "oseen_past", "oseen_past_t", "oseen_far_inside",
-            "oseen_far_outside", "oseen_far_centre", "basset_blocks", "basset_far_inside",
-            "basset_far_outside", "tail_mean"} <= state
+    assert {"oseen_frame", "oseen_blocks", "oseen_past", "oseen_past_t", "oseen_far_sums",
+            "oseen_far_centre", "basset_blocks", "basset_far_sums",
+            "tail_mean"} <= state
     assert not state & {"oseen_pieces", "oseen_nodes", "oseen_far_moments", "basset_nodes"}
 
 
