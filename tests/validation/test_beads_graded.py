@@ -11,7 +11,10 @@ its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 
 * default: ▲ U/v_s = 250, both retarded separations, 3 periods (fit 1-3), a 0.5 T window
   (blocks, the straddling block, the Basset far zone with the window and the tail; the
-  dynamic Oseen and Basset sums extrapolated, run.graded_every_stage): measured XXX Before the Basset memory had its own cover (far zone from 64
+  dynamic Oseen and Basset sums extrapolated, run.graded_every_stage): measured 2.4e-4
+  (retarded) and 4.4e-4 v_s (co-moving); 4.7e-4 and 5.8e-4 with the Basset sum at every
+  stage (the extrapolation's own 2.4e-4 at this dt, test below, happens to move v_n towards
+  the window sum). Before the Basset memory had its own cover (far zone from 64
   intervals) it was 7e-5 and 2.3e-4; with the whole history the new cover is as close to
   ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an independent quadrature the
   two covers agree to 1e-4 with and without a window (tests/physics/test_graded_history.py).
