@@ -361,7 +361,14 @@ def parts(args) -> None:
         print(f"far-zone push, a step / a crossing  {us(push_far, plain, o, gos):8.2f} / "
               f"{us(push_far, crossing, o, gos):.2f}  (a cap block of {1 << lay.cap_level} "
               "intervals enters every that many steps)")
-    print(f"Basset push, one step               {us(push_basset, plain, b, gbas):8.2f}")
+    blay = gbas.layout
+    b_cross = next((m for m in range(n, n + 2 * (1 << blay.cap_level))
+                    if gb.far_boundary(m + 1, blay) > gb.far_boundary(m, blay)), None)
+    b_plain = next(m for m in range(n, n + 2 * (1 << blay.cap_level))
+                   if gb.far_boundary(m + 1, blay) == gb.far_boundary(m, blay))
+    cross = (f" / {us(push_basset, b_cross, b, gbas):.2f}  (a block of {1 << blay.cap_level} "
+             "intervals enters its far zone every that many steps)") if b_cross else ""
+    print(f"Basset push, a step / a crossing    {us(push_basset, b_plain, b, gbas):8.2f}{cross}")
     if args.window:
         w = eff.window
         print(f"window edge and tail, one stage     "

@@ -332,4 +332,9 @@ BEADS = register(SolverSpec(
     steps=n_steps,
     implemented=True,
     checkpoint=True,  # swimhpc.beads.run.integrate: at period boundaries, bit-identical
+    # 2 (2026-12-24): the graded history's lab-frame far zone starts where the liquid's
+    # displacement allows, and its Basset sum is extrapolated to the later stages (v_n moved
+    # by up to 20 v_s at large U and by ~1e-5 v_s at U/v_s = 250: docs/beads.md); results of
+    # version 1 are stale
+    version="2",
 ))

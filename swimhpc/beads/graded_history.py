@@ -303,8 +303,8 @@ def _push_basset_far(n, h, samples, lay, far):
                 far.sums[k, j, d] *= e
     old = gb.far_boundary(n, lay)
     new = gb.far_boundary(n + 1, lay)
-    for m in range(old, new):
-        _feed_slip(far, samples, m, (n - m - 1) * h, h)
+    if new > old:
+        _feed_slip(far, samples, old, new, (n - new) * h, h)
     if m_out >= 0 and m_out < new:
         L = samples.shape[0]
         a = samples[m_out % L]
@@ -317,15 +317,22 @@ def _push_basset_far(n, h, samples, lay, far):
 
 
 @njit
-def _feed_slip(far, samples, m, lag_end, h):
+def _feed_slip(far, samples, first, end, lag_end, h):
+    """far.sums[k] += w_k(m) (w_{m+1} - w_m) for the intervals m in [first, end), lag_end the
+    lag of the newer end of interval end - 1; older intervals by the recurrence
+    w_k(m - 1) = w_k(m) e^{-lambda_k h} (one exp per exponential, as _feed)."""
     L = samples.shape[0]
-    a = samples[m % L]
-    b = samples[(m + 1) % L]
+    nb = samples.shape[1]
     for k in range(far.rates.shape[0]):
         w = far.weight[k] * math.exp(-far.rates[k] * (lag_end - far.start)) / h
-        for j in range(a.shape[0]):
-            for d in range(3):
-                far.sums[k, j, d] += w * (b[j, d] - a[j, d])
+        e = far.decay[k]
+        for m in range(end - 1, first - 1, -1):
+            a = samples[m % L]
+            b = samples[(m + 1) % L]
+            for j in range(nb):
+                for d in range(3):
+                    far.sums[k, j, d] += w * (b[j, d] - a[j, d])
+            w *= e
 
 
 # --- the near zones: fine intervals and blocks, 2-point Gauss in time -----------------------
