@@ -333,8 +333,10 @@ BEADS = register(SolverSpec(
     implemented=True,
     checkpoint=True,  # swimhpc.beads.run.integrate: at period boundaries, bit-identical
     # 2 (2026-12-24): the graded history's lab-frame far zone starts where the liquid's
-    # displacement allows, and its Basset sum is extrapolated to the later stages (v_n moved
-    # by up to 20 v_s at large U and by ~1e-5 v_s at U/v_s = 250: docs/beads.md); results of
-    # version 1 are stale
-    version="2",
+    # displacement allows (v_n moved by up to 20 v_s at large U: docs/REPRODUCTION.md); 3
+    # (the same day): its Basset sum taken at stage 0 at every stage offset, and the window's
+    # oldest interval no longer dropped when the window first fills (v_n moved by ~4e-4 v_s
+    # with a 0.5 T window, < 1e-5 v_s with the whole history: docs/beads.md). Results of an
+    # older version are stale
+    version="3",
 ))

@@ -48,9 +48,11 @@ Three zones of lags, newest first (:func:`graded_blocks.cover`):
 The Basset memory has a cover of its own (graded_layout.basset_layout_for: the kernel
 s^(-1/2) needs no expansion and has no length scale, so blocks of at most 8 intervals and from
 BASSET_FAR = 64 intervals the exponential fit of :func:`history.far_basset_exponentials` on
-[64 h, t_end]); it is evaluated at stage 0 of every step and extrapolated quadratically to
-the later stages (:func:`basset_disturbance`, error ~ h^1.65: the sum is piecewise smooth in
-t). The dynamic Oseen sum is evaluated at stage 0 every ``every`` steps (graded_layout.evaluation_every, about T/400) and
+[64 h, t_end]); at stage 0 of every step its intervals complete at t_n are summed at every
+distinct stage offset in one pass, and a later stage adds only its part of the newest
+interval (:func:`basset_disturbance`: exact, unlike an extrapolation, which is only
+O(h^1.65) here because the sum is piecewise smooth in t). The dynamic Oseen sum is
+evaluated at stage 0 every ``every`` steps (graded_layout.evaluation_every, about T/400) and
 extrapolated quadratically from the last three evaluations to the other stages and steps
 (the first three evaluations, and every stage with ``every_stage``, which only benchmarks and
 tests force, are exact: :func:`swimhpc.beads.run.graded_every_stage`). With a window shorter
@@ -74,7 +76,7 @@ import numpy as np
 from swimhpc.beads import graded_blocks as gb
 from swimhpc.beads.arguments import FarBasset, FarOseen, GradedBasset, GradedOseen, Layout
 from swimhpc.beads import kernel_tables as kt
-from swimhpc.beads.graded_layout import FAR_TERMS, MOMENTS, basset_far_terms
+from swimhpc.beads.graded_layout import FAR_TERMS, MAX_OFFSETS, MOMENTS, basset_far_terms
 from swimhpc.compiled import njit
 from swimhpc.physics import shaking
 
@@ -919,40 +921,126 @@ def _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out):
 
 @njit
 def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_slip, out):
-    """I_i at stage ``stage`` (t = t_n + tau), as :func:`oseen_disturbance` with an
-    evaluation every step: basset_sum at stage 0 (the window's lags [h, (n - m0) h], kept in
-    graded.past), the later stages extrapolated quadratically from the last three steps, plus
-    at every stage the start [t_m0, t_m0 + tau] of the window's oldest interval and the tail
-    (:func:`_basset_stage_tail`). The first three steps (and every step with every_stage) are
-    exact at every stage. The sum is smooth in t (lags >= h: no singularity), so the error is
-    ~ h^3 d_ttt I, far below the scheme's O(h^2) (benchmarks/beads_graded.py extrapolation)."""
+    """I_i at stage ``stage`` (t = t_n + tau). At stage 0 the sum over the intervals complete
+    at t_n (m <= n - 2; from the window's oldest, m0, on) is taken at every distinct stage
+    offset in one pass (:func:`_basset_at_offsets`); a later stage adds to its offset's sum
+    only the part [t_(n-1), t_(n-1) + tau] of interval n - 1, whose end sample the push after
+    stage 0 stored. This is the sum of every stage (:func:`basset_sum`) up to where the far
+    zone's boundary falls within the step (the intervals that enter it at this step's push
+    stay in the blocks); every_stage forces basset_sum at every stage."""
+    if graded.every_stage:
+        basset_sum(n, tau, stage != 0, h, samples, w0, graded, tail_count, tail_slip, out)
+        return
     if stage == 0:
-        basset_sum(n, 0.0, False, h, samples, w0, graded, 0.0, tail_slip, out)
-        _remember(graded.past, graded.past_t, n * h, out)
-        _basset_stage_tail(n, 0.0, h, samples, w0, graded.layout, tail_count, tail_slip, out)
-        return
-    if graded.every_stage or n < 3:
-        basset_sum(n, tau, True, h, samples, w0, graded, tail_count, tail_slip, out)
-        return
-    _extrapolate(graded.past, graded.past_t, n * h + tau, out)
-    _basset_stage_tail(n, tau, h, samples, w0, graded.layout, tail_count, tail_slip, out)
+        _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip)
+    k = graded.stage_index[stage]
+    acc = graded.stage_sums[k]
+    for i in range(out.shape[0]):
+        for d in range(3):
+            out[i, d] = acc[i, d]
+    if stage != 0 and n >= 1 and tau > 0.0:
+        L = samples.shape[0]
+        wpart = 2.0 * _sqrt_gap(h + tau, h) / h
+        for i in range(out.shape[0]):
+            for d in range(3):
+                out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
 
 
 @njit
-def _basset_stage_tail(n, tau, h, samples, w0, lay, tail_count, tail_slip, out):
-    """out += what a window shorter than the run adds at t_n + tau to the extrapolated lags
-    [h, (n - m0) h]: the start [t_m0, t_m0 + tau] of interval m0 (w' constant on it) and the
-    tail (:func:`_basset_tail`)."""
-    m0 = max(0, n - 1 - lay.window)
-    if m0 == 0:
-        return
-    L = samples.shape[0]
-    if tau > 0.0:
-        wgt = 2.0 * _sqrt_gap((n - m0) * h + tau, (n - m0) * h) / h
-        for i in range(out.shape[0]):
+def _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip):
+    """graded.stage_sums[k] = basset_sum(n, offsets[k], after_push=False): the fine
+    intervals, blocks, far zone and tail of the intervals complete at t_n, at
+    t = t_n + offsets[k], for every offset in one pass over the cover and the samples."""
+    offs = graded.offsets
+    S = offs.shape[0]
+    out = graded.stage_sums
+    nb = samples.shape[1]
+    for k in range(S):
+        for i in range(nb):
             for d in range(3):
-                out[i, d] += wgt * (samples[(m0 + 1) % L, i, d] - samples[m0 % L, i, d])
-    _basset_tail(n * h + tau, m0, h, samples, w0, tail_count, tail_slip, out)
+                out[k, i, d] = 0.0
+    if n < 1:
+        return
+    lay = graded.layout
+    L = samples.shape[0]
+    tn = n * h
+    m0 = max(0, n - 1 - lay.window)
+    fb = gb.far_boundary(n, lay)
+    lo = max(m0, fb)
+    pieces = graded.pieces
+    count = gb.cover(n, lo, lay, pieces)
+    nodes = graded.nodes
+    index = graded.index
+    q = 0
+    for p in range(count):
+        level = pieces[p, 0]
+        first = pieces[p, 1]
+        end = pieces[p, 2]
+        if level == 0:
+            s1 = first % L
+            for m in range(first, end):
+                s0 = s1
+                s1 = s0 + 1 if s0 + 1 < L else 0
+                a = samples[s1]
+                b = samples[s0]
+                for k in range(S):
+                    tau = offs[k]
+                    wgt = 2.0 * _sqrt_gap((n - m) * h + tau, (n - m - 1) * h + tau) / h
+                    for i in range(nb):
+                        for d in range(3):
+                            out[k, i, d] += wgt * (a[i, d] - b[i, d])
+            continue
+        start = lo if first < lo else first
+        D = (end - start) * h
+        tc = 0.5 * (start + end) * h
+        if first < lo:
+            for k in range(S):
+                for side in range(2):
+                    off = -gb.GAUSS * D if side == 0 else gb.GAUSS * D
+                    _straddle_derivative(start, end, h, samples, off,
+                                         0.5 * D / math.sqrt(tn + offs[k] - (tc + off)),
+                                         out[k])
+            continue
+        for side in range(2):
+            off = -gb.GAUSS * D if side == 0 else gb.GAUSS * D
+            nodes[0, q] = tn - (tc + off)
+            nodes[1, q] = 0.5 * D
+            nodes[2, q] = off
+            index[q, 0] = level
+            index[q, 1] = pieces[p, 3]
+            q += 1
+    _basset_nodes_at(q, nodes, index, graded.blocks, offs, out)
+    if fb > m0 and graded.far is not None:
+        far = graded.far
+        for k in range(S):
+            fac = far.decay if offs[k] == 0.0 else _stage_factors(far, offs[k])
+            for kk in range(far.rates.shape[0]):
+                # the sums are at t_(n-1) before the push: e^{-lambda (h + tau)}
+                f = fac[kk] if offs[k] == 0.0 else fac[kk] * far.decay[kk]
+                for i in range(nb):
+                    for d in range(3):
+                        out[k, i, d] += f * far.sums[kk, i, d]
+    for k in range(S):
+        _basset_tail(tn + offs[k], m0, h, samples, w0, tail_count, tail_slip, out[k])
+
+
+@njit(fastmath=True)
+def _basset_nodes_at(count, nodes, index, blocks, offs, out):
+    """out[k] += sum over the block nodes of weight / sqrt(lag + offs[k]) (mean + slope
+    offset) of w', for every offset k (weights first: vectorised square roots)."""
+    S = offs.shape[0]
+    for k in range(S):
+        for q in range(count):
+            nodes[3 + k, q] = nodes[1, q] / math.sqrt(nodes[0, q] + offs[k])
+    nb = out.shape[1]
+    for q in range(count):
+        blk = blocks[index[q, 0], index[q, 1]]
+        off = nodes[2, q]
+        for i in range(nb):
+            for d in range(3):
+                v = blk[i, gb.W_MEAN, d] + blk[i, gb.W_SLOPE, d] * off
+                for k in range(S):
+                    out[k, i, d] += nodes[3 + k, q] * v
 
 
 @njit
@@ -1085,8 +1173,18 @@ def graded_oseen(lay: Layout, buf: dict, far, *, current: bool, comoving, every:
         every_stage=bool(every_stage), far=far)
 
 
-def graded_basset(lay: Layout, buf: dict, far, *, every_stage: bool = False) -> GradedBasset:
-    return GradedBasset(layout=lay, blocks=buf["basset_blocks"], past=buf["basset_past"],
-                        past_t=buf["basset_past_t"], pieces=buf["basset_pieces"],
+def graded_basset(lay: Layout, buf: dict, far, *, dt: float, stage_c=(0.0, 0.5, 0.5, 1.0),
+                  every_stage: bool = False) -> GradedBasset:
+    """``stage_c``: the integrator's stage times c_s (in steps; rk4 by default), whose
+    distinct values are the offsets at which the sum is taken at stage 0."""
+    c = [float(x) for x in stage_c]
+    distinct = sorted(set(c))
+    if len(distinct) > MAX_OFFSETS or distinct[0] != 0.0:
+        raise ValueError(f"graded Basset history: stage times {c} (at most {MAX_OFFSETS} "
+                         "distinct, the first 0)")
+    return GradedBasset(layout=lay, blocks=buf["basset_blocks"],
+                        offsets=np.array(distinct) * dt,
+                        stage_index=np.array([distinct.index(x) for x in c], dtype=np.int64),
+                        stage_sums=buf["basset_stage_sums"], pieces=buf["basset_pieces"],
                         nodes=buf["basset_nodes"], index=buf["basset_index"], far=far,
                         every_stage=bool(every_stage))

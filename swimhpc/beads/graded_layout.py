@@ -175,6 +175,10 @@ def oseen_buffers(lay: Layout, n_beads: int, run_steps: int, terms: int = FAR_TE
     return out
 
 
+#: the most distinct stage offsets of an integrator (rk4: 0, h/2, h)
+MAX_OFFSETS = 4
+
+
 def basset_buffers(lay: Layout, n_beads: int, run_steps: int):
     """As :func:`oseen_buffers` for the Basset memory (slip samples: ``basset_history``); the
     far zone's exponentials: :func:`basset_far_terms`."""
@@ -182,10 +186,9 @@ def basset_buffers(lay: Layout, n_beads: int, run_steps: int):
     terms = basset_far_terms(lay, run_steps)
     out = [("basset_blocks", (lay.cap_level + 1, ring_rows(lay), n_beads, 2, 3), "float64",
             False),
-           ("basset_past", (3, n_beads, 3), "float64", False),
-           ("basset_past_t", (3,), "float64", False),
+           ("basset_stage_sums", (MAX_OFFSETS, n_beads, 3), "float64", True),
            ("basset_pieces", (pieces, 4), "int64", True),
-           ("basset_nodes", (3, 2 * pieces), "float64", True),
+           ("basset_nodes", (3 + MAX_OFFSETS, 2 * pieces), "float64", True),
            ("basset_index", (2 * pieces, 2), "int64", True)]
     if lay.far:
         out += [("basset_far_sums", (terms, n_beads, 3), "float64", False),

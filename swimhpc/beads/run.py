@@ -147,13 +147,14 @@ EVERY_STAGE = None
 
 def graded_every_stage(scene) -> bool:
     """Whether the graded sums are evaluated at every Runge-Kutta stage (only when forced by
-    EVERY_STAGE), or extrapolated quadratically from their last three evaluations (the
-    default, with a window or the whole history): the dynamic Oseen sum evaluated every
-    ``graded_layout.evaluation_every`` steps, the Basset sum at every step's first stage.
-    Measured (benchmarks/beads_graded.py extrapolation, both retarded separations, dt = 1e-3
-    to 2.5e-4): the Oseen extrapolation moves v_n by at most 5e-6 v_s at U/v_s <= 250 (the
-    whole history, and windows of 0.5 to 8 T with their tail model) and 8.6e-5 v_s at 500;
-    the Basset extrapolation adds at most ... (docs/beads.md, "When the sums are
+    EVERY_STAGE; benchmarks and tests compare): by default the dynamic Oseen sum is evaluated
+    every ``graded_layout.evaluation_every`` steps and extrapolated quadratically in between,
+    and the Basset sum is taken once per step at all the stage offsets at once
+    (graded_history.basset_disturbance). Measured (benchmarks/beads_graded.py extrapolation,
+    both retarded separations, dt = 1e-3 to 2.5e-4): the Oseen extrapolation moves v_n by at
+    most 5e-6 v_s at U/v_s <= 250 (the whole history, and windows of 0.5 to 8 T with their
+    tail model) and 8.6e-5 v_s at 500; the Basset stage sums are the every-stage sums up to
+    round-off and the far zone's block entry (docs/beads.md, "When the sums are
     evaluated")."""
     return bool(EVERY_STAGE)
 
@@ -174,7 +175,9 @@ def _graded_parts(scene, buf: dict, fit: dict):
         far, err = gh.far_basset(lay_b, buf, dt, t_end)
         if far is not None:
             fit["errors"]["graded_basset_fit"] = err
-        basset = gh.graded_basset(lay_b, buf, far, every_stage=graded_every_stage(scene))
+        basset = gh.graded_basset(lay_b, buf, far, dt=dt,
+                                  stage_c=TABLEAUX[num["integrator"]][2],
+                                  every_stage=graded_every_stage(scene))
     if eff["hydrodynamics"] == "dynamic-oseen":
         p, s = scene.particle, scene.shaking
         sep = scene.model["oseen_separation"]

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from swimhpc.beads import graded_blocks as gb
 from swimhpc.beads import graded_history as gh
 from swimhpc.beads import graded_layout as gl
 from swimhpc.beads import history_reference as ref
@@ -232,7 +233,7 @@ def test_graded_basset_matches_the_reference(window, cover):
                              cap_fraction=gl.CAP_FRACTION, far_periods=gl.FAR_PERIODS)
     buf = gl.allocate(gl.basset_buffers(lay, 4, n + 2))
     far, err = gh.far_basset(lay, buf, H, (n + 2) * H)
-    g = gh.graded_basset(lay, buf, far)
+    g = gh.graded_basset(lay, buf, far, dt=H)
     samples = np.zeros((lay.samples, 4, 3))
     w = slip(np.arange(n + 1) * H)
     for m in range(n + 1):
@@ -246,6 +247,55 @@ def test_graded_basset_matches_the_reference(window, cover):
     err = np.abs(out - expected).max() / np.abs(expected).max()
     print(f"graded Basset, {cover} cover, window {window}: {err:.1e}")
     assert err < 1e-4
+
+
+@pytest.mark.parametrize("window", [400, 2400, 10 ** 7])
+def test_the_basset_stage_sums_are_the_sums_of_every_stage(window):
+    """graded_history.basset_disturbance: the sum taken at stage 0 at every stage offset (rk4:
+    0, h/2, h; before the push of step n) plus, at a later stage, the part of interval n - 1
+    against basset_sum at that stage after the push, over 2 x 8 steps (two far-zone block
+    entries of the Basset cover), windows 400 and 2400 steps (the edge inside the far zone)
+    and the whole history. Stage 0 is the same computation (0 difference); a later stage
+    differs by round-off (measured <= 4.2e-14 of the largest component; tolerance 1e-12)
+    except at a step where the far zone's boundary moves: the 8 intervals entering it are
+    in the stage sums' blocks (taken before the push) and in basset_sum's exponentials (after
+    it), the block quadrature's error, measured 3.9e-8 .. 4.9e-8; tolerance 1e-6."""
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(4, 3))
+    ph = rng.uniform(0, 2 * np.pi, (4, 3))
+    n_end = 2320
+    lay = gl.basset_layout_for(H, T, window, n_end + 2)
+    buf = gl.allocate(gl.basset_buffers(lay, 4, n_end + 2))
+    far, _ = gh.far_basset(lay, buf, H, (n_end + 2) * H)
+    g = gh.graded_basset(lay, buf, far, dt=H)
+    samples = np.zeros((lay.samples, 4, 3))
+    times = np.arange(n_end + 1) * H
+    w = a[None] * np.sin(OMEGA * times[:, None, None] + ph[None]) + 0.1 * a[None] * times[:, None, None]
+    tail_count, tail_slip = 0.0, np.zeros((4, 3))
+    worst = {True: 0.0, False: 0.0}                     # crossing step or not
+    for m in range(n_end + 1):
+        crossing = gb.far_boundary(m + 1, lay) > gb.far_boundary(m, lay)
+        if m >= n_end - 16:
+            got = np.zeros((4, 4, 3))
+            gh.basset_disturbance(m, 0.0, 0, H, samples, w[0], g, tail_count, tail_slip, got[0])
+        samples[m % lay.samples] = w[m]
+        if m >= n_end - 16:
+            want = np.zeros((4, 3))
+            gh.basset_sum(m, 0.0, False, H, samples, w[0], g, tail_count, tail_slip, want)
+            scale = np.abs(want).max()
+            assert np.array_equal(got[0], want)
+        gh.push_basset(m, H, samples, g)
+        if m >= n_end - 16:
+            for stage, c in enumerate((0.5, 0.5, 1.0), start=1):
+                gh.basset_disturbance(m, c * H, stage, H, samples, w[0], g, tail_count,
+                                      tail_slip, got[stage])
+                gh.basset_sum(m, c * H, True, H, samples, w[0], g, tail_count, tail_slip,
+                              want)
+                worst[crossing] = max(worst[crossing], np.abs(got[stage] - want).max() / scale)
+    print(f"window {window}: stage sums vs every stage, max {worst[False]:.1e} "
+          f"({worst[True]:.1e} where the far zone takes a block in)")
+    assert worst[False] < 1e-12
+    assert 0.0 < worst[True] < 1e-6
 
 
 @pytest.mark.parametrize("dt, t_end", [(2.5e-4, 24.0), (1e-3, 16.0), (1e-5, 24.0),

@@ -5,21 +5,18 @@ Cases of the issue: the tetrahedron ▲ at rho/rho_f = 15 (``pair`` springs) at 
 and 250 (v_s = 0.0300, the 12-period value of docs/REPRODUCTION.md) and the ring at eps = 1,
 U = 5.1 (v_s = 0.0269). Requirement: |v_n(graded) - v_n(window)| <= 2e-3 v_s. The graded sum
 differs from the window sum by its block quadrature, the far zone and the extrapolation of the
-dynamic Oseen and Basset sums to the later Runge-Kutta stages (graded_history docstring); each
-run prints
+dynamic Oseen sum to the later Runge-Kutta stages (graded_history docstring); each run prints
 its difference. ``benchmarks/beads_graded.py accuracy`` prints the same table.
 
 * default: ▲ U/v_s = 250, both retarded separations, 3 periods (fit 1-3), a 0.5 T window
   (blocks, the straddling block, the Basset far zone with the window and the tail; the
-  dynamic Oseen and Basset sums extrapolated, run.graded_every_stage): measured 2.4e-4
-  (retarded) and 4.4e-4 v_s (co-moving); 4.7e-4 and 5.8e-4 with the Basset sum at every
-  stage (the extrapolation's own 2.4e-4 at this dt, test below, happens to move v_n towards
-  the window sum). Before the Basset memory had its own cover (far zone from 64
-  intervals) it was 7e-5 and 2.3e-4; with the whole history the new cover is as close to
-  ``full`` as the old (1.8e-4 against 2.1e-4 v_s), and against an independent quadrature the
-  two covers agree to 1e-4 with and without a window (tests/physics/test_graded_history.py).
-  The difference is first order in dt (1.7e-4 at 5e-4, 8.4e-5 at 2.5e-4: docs/beads.md, "The
-  graded scheme"); `benchmarks/beads_graded.py basset-cover` prints the solver-level figures;
+  dynamic Oseen sum extrapolated, run.graded_every_stage): measured 5.3e-5 (retarded) and
+  2.2e-4 v_s (co-moving). From the Basset memory's own cover (far zone from 64 intervals) to
+  2026-12-24 it was 4.7e-4 and 5.8e-4, first order in dt: at the step where the window first
+  filled (n = W + 1) the later stages dropped the window's oldest interval, the first one,
+  from the Basset far zone (a missing m_out = 0 case, graded_history._basset_far): an error
+  at one step, hence O(h); `benchmarks/beads_graded.py basset-cover`
+  prints the solver-level figures;
 * slow: every case, 40 periods (fit 10-40; the ring 20, fit 5-20), a 1 T window (the window
   sums cost 3-15 min each here). Measured: benchmarks/RESULTS.md, "Graded history of the
   retarded kernels".
@@ -101,16 +98,18 @@ def _graded_run(scenes_dir, dt, periods, window, every_stage):
     return scene, run
 
 
-def test_the_graded_sums_are_extrapolated_by_default(scenes_dir):
+def test_the_graded_sums_are_not_taken_at_every_stage_by_default(scenes_dir):
     """The rule of run.graded_every_stage: the dynamic Oseen sum is evaluated every ~T/400
-    (every 4th step at the paper's dt = 2.5e-4) and the Basset sum at every step's first
-    stage, both extrapolated to the other stages, with the whole history and with a window
+    (every 4th step at the paper's dt = 2.5e-4) and extrapolated, the Basset sum is taken at
+    stage 0 at every stage offset (rk4: 0, h/2, h), with the whole history and with a window
     shorter than the run (a tail model) alike; EVERY_STAGE = True forces every stage."""
     for window in (3.0, 0.5):
         _, run = _graded_run(scenes_dir, 2.5e-4, 3, window, None)
         eff = run.args[3]
         assert (eff.oseen.graded.every_stage, eff.oseen.graded.every) == (False, 4)
         assert eff.basset.graded.every_stage is False
+        assert list(eff.basset.graded.offsets / 2.5e-4) == [0.0, 0.5, 1.0]
+        assert list(eff.basset.graded.stage_index) == [0, 1, 1, 2]
     _, forced = _graded_run(scenes_dir, 2.5e-4, 3, 0.5, True)
     eff = forced.args[3]
     assert (eff.oseen.graded.every_stage, eff.oseen.graded.every) == (True, 1)
@@ -118,27 +117,24 @@ def test_the_graded_sums_are_extrapolated_by_default(scenes_dir):
 
 
 @pytest.mark.parametrize("window", [3.0, 0.5])
-def test_the_extrapolated_sums_match_every_stage(scenes_dir, window):
+def test_the_default_sums_match_every_stage(scenes_dir, window):
     """▲ U/v_s = 250, retarded, dt = 1e-3, 3 periods (fit 1-3), the whole history (window 3 T)
-    and a 0.5 T window with its tail model: v_n with the extrapolated dynamic Oseen and Basset
-    sums against both at every stage. Measured 6.8e-5 v_s (the whole history) and 2.4e-4 v_s
-    (0.5 T); tolerance 5e-4 v_s. Nearly all of it is the Basset extrapolation (the Oseen one
-    alone: 3.2e-6 and 3.7e-6): the graded Basset sum is only piecewise smooth in t -- its
-    slip derivative is piecewise constant, so its t-derivative jumps each time t - h crosses a
-    step -- and the difference falls as h^1.65 (1.0e-4, 3.2e-5, 1.0e-5 v_s at dt = 1e-3,
-    5e-4, 2.5e-4 over 12 periods: benchmarks/beads_graded.py extrapolation), far below the
-    scheme's own dt error (3.8e-3 v_s from 1e-3 to 2.5e-4). Guarded mistakes: extrapolating
-    the start of the window's oldest interval with the rest instead of adding it at each stage
-    gave 4.9e-3 v_s (Oseen, graded_history._stage_tail) and 1.7e-3 v_s (Basset,
-    graded_history._basset_stage_tail)."""
+    and a 0.5 T window with its tail model: v_n with the default evaluation (the dynamic Oseen
+    sum extrapolated, the Basset sum taken at stage 0 at every stage offset) against both
+    sums at every stage. Measured 3.2e-6 v_s (the whole history) and 9.4e-6 v_s (0.5 T);
+    tolerance 1e-4 v_s. Guarded mistakes: extrapolating the start of the window's oldest
+    interval with the rest instead of adding it at each stage (graded_history._stage_tail)
+    gave 4.9e-3 v_s; extrapolating the Basset sum too (the default for an hour on
+    2026-12-24) gave 6.8e-5 and 2.4e-4 v_s, falling only as h^1.65 (its slip derivative is
+    piecewise constant, so the sum is only piecewise smooth in t)."""
     got = []
     for every_stage in (True, None):
         scene, run = _graded_run(scenes_dir, 1e-3, 3, window, every_stage)
         run.advance()
         got.append(_fitted_v_n(scene, run, 3, 1))
     diff = abs(got[1] - got[0]) / V_S["tetrahedron_up"]
-    print(f"window {window} T: extrapolated vs every stage: |diff| = {diff:.1e} v_s")
-    assert diff <= 5e-4
+    print(f"window {window} T: default vs every stage: |diff| = {diff:.1e} v_s")
+    assert diff <= 1e-4
 
 
 def test_the_lab_frame_far_zone_starts_where_the_displacement_allows(scenes_dir):
