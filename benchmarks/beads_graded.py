@@ -6,7 +6,7 @@ window convergence of the retarded variants.
     python benchmarks/beads_graded.py convergence   # v_n and seconds per window, U/v_s = 250
     python benchmarks/beads_graded.py accuracy      # graded vs window, same window, 40 periods
     python benchmarks/beads_graded.py accuracy --periods 3   # the reduced check of the tests
-    python benchmarks/beads_graded.py extrapolation  # Oseen sum at every stage vs extrapolated
+    python benchmarks/beads_graded.py extrapolation  # both sums at every stage vs the default
     python benchmarks/beads_graded.py parts         # in-kernel microseconds of each part
     python benchmarks/beads_graded.py basset-cover  # the Basset cover vs the exact sums
     python benchmarks/beads_graded.py far-cost      # where a window's far zone pays
@@ -146,14 +146,15 @@ def cost(args) -> None:
 
 
 def extrapolation(args) -> None:
-    """v_n with the graded dynamic Oseen sum at every stage against the extrapolated one
-    (every ``graded_layout.evaluation_every`` steps), per case, separation, dt and window."""
+    """v_n with both graded sums at every stage against the default (the dynamic Oseen sum
+    every ``graded_layout.evaluation_every`` steps and extrapolated, the Basset sum once per
+    step at every stage offset), per case, separation, dt and window."""
     gl.EVAL_FRACTION = args.eval_fraction
-    print(f"# every stage vs extrapolated, {args.periods} periods, fit "
+    print(f"# every stage vs the default, {args.periods} periods, fit "
           f"{args.transient}-{args.periods}, evaluated about every {args.eval_fraction:g} T; "
           f"load {load()}")
     print(f"{'case':10s} {'separation':18s} {'dt':>8s} {'window':>7s} {'every':>5s} "
-          f"{'v_n stages':>12s} {'v_n extrap.':>12s} {'diff/v_s':>9s} {'s':>11s}")
+          f"{'v_n stages':>12s} {'v_n default':>12s} {'diff/v_s':>9s} {'s':>11s}")
     for case in args.cases:
         for sep in args.separations:
             for dt in args.dts:

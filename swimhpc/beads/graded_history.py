@@ -841,67 +841,12 @@ def _sqrt_gap(a, b):
 @njit
 def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip, out):
     """out = int_0^{t-h} w'(t') / sqrt(t - t') dt' at t = t_n + tau (no jump term): the fine
-    intervals, blocks and far zone of the slip derivative, the window scheme's tail."""
-    for i in range(out.shape[0]):
-        for d in range(3):
-            out[i, d] = 0.0
-    if n < 1:
-        return
-    lay = graded.layout
-    nb = out.shape[0]
-    L = samples.shape[0]
-    t = n * h + tau
-    m0 = max(0, n - 1 - lay.window)
-    fb = gb.far_boundary(n + 1 if after_push else n, lay)
-    lo = max(m0, fb)
-    pieces = graded.pieces
-    count = gb.cover(n, lo, lay, pieces)
-    nodes = graded.nodes
-    index = graded.index
-    q = 0
-    for k in range(count):
-        level = pieces[k, 0]
-        first = pieces[k, 1]
-        end = pieces[k, 2]
-        if level == 0:
-            s1 = first % L
-            for m in range(first, end):
-                s0 = s1
-                s1 = s0 + 1 if s0 + 1 < L else 0
-                wgt = 2.0 * _sqrt_gap((n - m) * h + tau, (n - m - 1) * h + tau) / h
-                a = samples[s1]
-                b = samples[s0]
-                for i in range(nb):
-                    for d in range(3):
-                        out[i, d] += wgt * (a[i, d] - b[i, d])
-            continue
-        start = lo if first < lo else first
-        D = (end - start) * h
-        tc = 0.5 * (start + end) * h
-        if first < lo:
-            for side in range(2):
-                off = -gb.GAUSS * D if side == 0 else gb.GAUSS * D
-                _straddle_derivative(start, end, h, samples, off,
-                                     0.5 * D / math.sqrt(t - (tc + off)), out)
-            continue
-        # the blocks' nodes: lags and weights first (vectorised square roots), sums below
-        for side in range(2):
-            off = -gb.GAUSS * D if side == 0 else gb.GAUSS * D
-            nodes[0, q] = t - (tc + off)
-            nodes[1, q] = 0.5 * D
-            nodes[2, q] = off
-            index[q, 0] = level
-            index[q, 1] = pieces[k, 3]
-            q += 1
-    _basset_nodes(q, nodes, index, graded.blocks, out)
-    if after_push:
-        wpart = 2.0 * _sqrt_gap(h + tau, h) / h
-        for i in range(nb):
-            for d in range(3):
-                out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
-    if fb > m0:
-        _basset_far(n, tau, after_push, h, n - 1 - lay.window, samples, graded.far, out)
-    _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out)
+    intervals, blocks and far zone of the slip derivative, the window scheme's tail.
+    after_push: the slip of step n is stored and pushed (Runge-Kutta stages > 0)."""
+    offs = np.empty(1)
+    offs[0] = tau
+    _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_slip,
+                 out.reshape((1, out.shape[0], 3)))
 
 
 @njit
@@ -923,7 +868,7 @@ def _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out):
 def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_slip, out):
     """I_i at stage ``stage`` (t = t_n + tau). At stage 0 the sum over the intervals complete
     at t_n (m <= n - 2; from the window's oldest, m0, on) is taken at every distinct stage
-    offset in one pass (:func:`_basset_at_offsets`); a later stage adds to its offset's sum
+    offset in one pass (:func:`_basset_sums`); a later stage adds to its offset's sum
     only the part [t_(n-1), t_(n-1) + tau] of interval n - 1, whose end sample the push after
     stage 0 stored. This is the sum of every stage (:func:`basset_sum`) up to where the far
     zone's boundary falls within the step (the intervals that enter it at this step's push
@@ -932,7 +877,8 @@ def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_s
         basset_sum(n, tau, stage != 0, h, samples, w0, graded, tail_count, tail_slip, out)
         return
     if stage == 0:
-        _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip)
+        _basset_sums(n, False, graded.offsets, h, samples, w0, graded, tail_count, tail_slip,
+                     graded.stage_sums)
     k = graded.stage_index[stage]
     acc = graded.stage_sums[k]
     for i in range(out.shape[0]):
@@ -947,13 +893,14 @@ def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_s
 
 
 @njit
-def _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip):
-    """graded.stage_sums[k] = basset_sum(n, offsets[k], after_push=False): the fine
-    intervals, blocks, far zone and tail of the intervals complete at t_n, at
-    t = t_n + offsets[k], for every offset in one pass over the cover and the samples."""
-    offs = graded.offsets
+def _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_slip, out):
+    """out[k] = the sum over lags >= h at t = t_n + offs[k], for every offset k in one pass
+    over the cover and the samples (the loads shared, the kernel weights per offset): the
+    fine intervals, blocks, far zone and tail; after_push, also the part
+    [t_(n-1), t_(n-1) + tau] of interval n - 1 (the slip of step n stored and pushed: the far
+    zone's sums are then at t_n, without the window's oldest interval). Before the push the
+    sums cover the intervals complete at t_n (basset_disturbance's stage sums)."""
     S = offs.shape[0]
-    out = graded.stage_sums
     nb = samples.shape[1]
     for k in range(S):
         for i in range(nb):
@@ -965,7 +912,7 @@ def _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip):
     L = samples.shape[0]
     tn = n * h
     m0 = max(0, n - 1 - lay.window)
-    fb = gb.far_boundary(n, lay)
+    fb = gb.far_boundary(n + 1 if after_push else n, lay)
     lo = max(m0, fb)
     pieces = graded.pieces
     count = gb.cover(n, lo, lay, pieces)
@@ -1010,18 +957,16 @@ def _basset_at_offsets(n, h, samples, w0, graded, tail_count, tail_slip):
             index[q, 1] = pieces[p, 3]
             q += 1
     _basset_nodes_at(q, nodes, index, graded.blocks, offs, out)
-    if fb > m0 and graded.far is not None:
-        far = graded.far
-        for k in range(S):
-            fac = far.decay if offs[k] == 0.0 else _stage_factors(far, offs[k])
-            for kk in range(far.rates.shape[0]):
-                # the sums are at t_(n-1) before the push: e^{-lambda (h + tau)}
-                f = fac[kk] if offs[k] == 0.0 else fac[kk] * far.decay[kk]
-                for i in range(nb):
-                    for d in range(3):
-                        out[k, i, d] += f * far.sums[kk, i, d]
     for k in range(S):
-        _basset_tail(tn + offs[k], m0, h, samples, w0, tail_count, tail_slip, out[k])
+        tau = offs[k]
+        if after_push:
+            wpart = 2.0 * _sqrt_gap(h + tau, h) / h
+            for i in range(nb):
+                for d in range(3):
+                    out[k, i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
+        if fb > m0:
+            _basset_far(n, tau, after_push, h, n - 1 - lay.window, samples, graded.far, out[k])
+        _basset_tail(tn + tau, m0, h, samples, w0, tail_count, tail_slip, out[k])
 
 
 @njit(fastmath=True)
@@ -1069,9 +1014,12 @@ def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
         return
     nb = out.shape[0]
     L = samples.shape[0]
-    fac = _stage_factors(far, tau) if after_push else far.decay
+    # the sums are at t_n after the push (e^{-lambda tau}), at t_(n-1) before it
+    # (e^{-lambda (h + tau)})
+    before = not after_push and tau == 0.0
+    fac = far.decay if before else _stage_factors(far, tau)
     for kk in range(far.rates.shape[0]):
-        f = fac[kk]
+        f = fac[kk] if after_push or before else fac[kk] * far.decay[kk]
         for i in range(nb):
             for d in range(3):
                 out[i, d] += f * far.sums[kk, i, d]
@@ -1082,21 +1030,6 @@ def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
         for i in range(nb):
             for d in range(3):
                 out[i, d] += wgt * (samples[(m_out + 1) % L, i, d] - samples[m_out % L, i, d])
-
-
-@njit(fastmath=True)
-def _basset_nodes(count, nodes, index, blocks, out):
-    """out += sum over the block nodes of weight / sqrt(lag) (mean + slope offset) of w'."""
-    for q in range(count):
-        nodes[1, q] = nodes[1, q] / math.sqrt(nodes[0, q])
-    nb = out.shape[0]
-    for q in range(count):
-        blk = blocks[index[q, 0], index[q, 1]]
-        v = nodes[1, q]
-        off = nodes[2, q]
-        for i in range(nb):
-            for d in range(3):
-                out[i, d] += v * (blk[i, gb.W_MEAN, d] + blk[i, gb.W_SLOPE, d] * off)
 
 
 @njit

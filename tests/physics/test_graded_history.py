@@ -213,8 +213,10 @@ def _basset_reference(t, slip, s_min, t_start):
 def test_graded_basset_matches_the_reference(window, cover):
     """The Basset memory int w'/sqrt(t - t') over lags >= h (blocks, far-zone exponentials),
     on the solver's Basset cover (far zone from gl.BASSET_FAR intervals) and on the dynamic
-    Oseen one (blocks to 4 T): measured 3e-6 .. 2e-5 of the largest component; tolerance
-    1e-4."""
+    Oseen one (blocks to 4 T): measured 7.8e-5 .. 8.3e-5 of the largest component
+    (2026-12-24, the same at b729005; the "3e-6 .. 2e-5" written here before could not be
+    reproduced), nearly equal for both covers and every window, so most of it is common to
+    them (the newest intervals or the reference quadrature); tolerance 1e-4."""
     rng = np.random.default_rng(5)
     a = rng.normal(size=(4, 3))
     ph = rng.uniform(0, 2 * np.pi, (4, 3))
