@@ -262,7 +262,8 @@ def parts(args) -> None:
     """In-kernel microseconds of each part of a graded step (▲ U/v_s = 250, retarded, the
     paper's dt = 2.5e-4, the whole history), each called in a compiled loop on the state after
     10 T: the dynamic Oseen sum (one evaluation) and its node assembly (all beads), far zone
-    and pair sums (ns per node and pair), the Basset sum (one stage), the pushes of one step
+    and pair sums (ns per node and pair), the Basset sum (stage 0: at every stage offset; a
+    later stage: its part of the newest interval), the pushes of one step
     (the far zone's also at a step where a cap block enters it)."""
     import numba
     import numpy as np
@@ -320,9 +321,10 @@ def parts(args) -> None:
                         1.0)
 
     @numba.njit
-    def basset(reps, n, b, g, tau, after, tail, out):
+    def basset(reps, n, b, g, tau, stage, tail, out):
         for _ in range(reps):
-            gh.basset_sum(n, tau, after, dt, b.samples, b.initial_slip, g, 0.0, tail, out)
+            gh.basset_disturbance(n, tau, stage, dt, b.samples, b.initial_slip, g, 0.0, tail,
+                                  out)
 
     @numba.njit
     def push_far(reps, m, o, g):
@@ -356,8 +358,9 @@ def parts(args) -> None:
         print(f"  far zone                          {us(far, n, gos, out):8.2f}")
     pair = us(pairs, gos, nq)
     print(f"  one pair                          {pair:8.2f}  ({pair / nq * 1e3:.1f} ns per node)")
-    print(f"Basset sum, stage 0 / later stage   {us(basset, n, b, gbas, 0.0, False, tail, out):8.2f} / "
-          f"{us(basset, n, b, gbas, 0.5 * dt, True, tail, out):.2f}")
+    print(f"Basset sum, stage 0 / later stage   {us(basset, n, b, gbas, 0.0, 0, tail, out):8.2f} / "
+          f"{us(basset, n, b, gbas, 0.5 * dt, 1, tail, out):.2f}  (stage 0: the sums at "
+          f"{gbas.offsets.shape[0]} stage offsets)")
     if gos.far is not None:
         print(f"far-zone push, a step / a crossing  {us(push_far, plain, o, gos):8.2f} / "
               f"{us(push_far, crossing, o, gos):.2f}  (a cap block of {1 << lay.cap_level} "
