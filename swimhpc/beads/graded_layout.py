@@ -106,7 +106,8 @@ def far_periods(period: float, amplitude: float, nu: float) -> float:
 #: enter and the interval that leaves the window) and saves ~0.04 us per cap block it
 #: replaces, so it pays from about 130 cap blocks (~10 T) beyond its start. Measured
 #: (benchmarks/beads_graded.py far-cost, ▲ U/v_s = 250, dt = 2.5e-4, cap blocks of 0.08 T, the
-#: far zone from 5.5 T lab, 4 T co-moving; 2026-12-24), us per step with / without it: 8 T
+#: far zone from 5.5 T lab, 4 T co-moving; 2026-12-24, the Basset sum then extrapolated),
+#: us per step with / without it: 8 T
 #: window 34.4 / 26.9 (lab), 32.6 / 26.8 (co-moving); 12 T 33.1 / 29.9; 16 T (131 cap blocks
 #: beyond) 33.0 / 32.5. The whole history keeps the far zone from two cap blocks on: nothing
 #: leaves it, and a run of 40 periods spends most of its steps far beyond the break-even (at
