@@ -10,6 +10,7 @@ window convergence of the retarded variants.
     python benchmarks/beads_graded.py parts         # in-kernel microseconds of each part
     python benchmarks/beads_graded.py basset-cover  # the Basset cover vs the exact sums
     python benchmarks/beads_graded.py far-cost      # where a window's far zone pays
+    python benchmarks/beads_graded.py cost-rows     # three cost rows, to pair two checkouts
 
 Scenes: the paper's tetrahedron (▲, rho/rho_f = 15, ``pair`` springs) at U = 4.8 and 7.5
 (U/v_s = 160 and 250 with v_s = 0.0300, the 12-period v_s of docs/REPRODUCTION.md) and the
@@ -215,6 +216,27 @@ def far_zone(args) -> None:
         for label, v, sec in got:
             print(f"{case:10s} {sep:18s} {dt:8.2e} {label:>16s} {v:12.5e} "
                   f"{(v - got[-1][1]) / UNIT[case]:+9.1e} {sec:6.1f}", flush=True)
+
+
+def cost_rows(args) -> None:
+    """Three rows of ``cost`` (the exponential step, the graded whole history lab frame and
+    current separation), for paired comparisons of two checkouts: run it alternately in
+    each (``cd other && python benchmarks/beads_graded.py cost-rows``)."""
+    dt, spp = 2.5e-4, 1600
+    start, steps, periods = 9 * spp, 2 * spp, 12
+    base = {"numerics.dt": dt, "numerics.periods": periods, "numerics.transient_periods": 1}
+    got = []
+    for scheme, sep, w in (("exponential", "current", None), ("graded", "retarded", periods),
+                           ("graded", "current", periods)):
+        over = {**base, "numerics.history": scheme, "model.oseen_separation": sep}
+        if w:
+            over["numerics.history_window"] = float(w)
+        sc = scene("tetra250", **over)
+        R.integrate(sc.replace({"numerics.periods": 1, "numerics.transient_periods": 0}))
+        got.append(step_cost(sc, start, steps, args.repeats) * 1e6)
+    print(f"{Path(__file__).resolve().parent.parent}: us per step exponential {got[0]:.1f}, "
+          f"graded retarded {got[1]:.1f}, graded current {got[2]:.1f}; ratios "
+          f"{got[1] / got[0]:.2f} {got[2] / got[0]:.2f}; load {load()}", flush=True)
 
 
 def far_cost(args) -> None:
@@ -491,6 +513,8 @@ def main(argv=None) -> None:
     p.add_argument("--window", type=float, default=0.0,
                    help="history_window in periods (0: the whole history)")
     sub.add_parser("basset-cover")
+    cr = sub.add_parser("cost-rows")
+    cr.add_argument("--repeats", type=int, default=3)
     fc = sub.add_parser("far-cost")
     fc.add_argument("--repeats", type=int, default=3)
     z = sub.add_parser("far-zone")
@@ -511,7 +535,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     {"cost": cost, "convergence": convergence, "accuracy": accuracy,
      "extrapolation": extrapolation, "parts": parts,
-     "basset-cover": basset_cover, "far-zone": far_zone, "far-cost": far_cost}[args.what](args)
+     "basset-cover": basset_cover, "far-zone": far_zone, "far-cost": far_cost,
+     "cost-rows": cost_rows}[args.what](args)
 
 
 if __name__ == "__main__":
