@@ -287,10 +287,11 @@ class GradedBasset(NamedTuple):
     blocks: Array         # (cap + 1, ring, n, 2, 3) [basset_blocks]
     offsets: Array        # (S,) the distinct stage offsets tau of the integrator (c h)
     stage_index: Array    # (stages,) int64: the offset of each Runge-Kutta stage
-    stage_sums: Array     # (4, n, 3) [basset_stage_sums] scratch: the sum at each offset
+    stage_sums: Array     # (MAX_OFFSETS, n, 3) [basset_stage_sums] scratch: the sum at each
+                          # offset (graded_layout.MAX_OFFSETS)
     pieces: Array         # (P, 4) int64 [basset_pieces] scratch: the cover
     nodes: Array          # (7, 2P) [basset_nodes] scratch: lag, weight, offset of the block
                           # nodes, then their weights at each offset
     index: Array          # (2P, 2) int64 [basset_index] scratch: level and ring slot of each node
     far: Optional         # FarBasset or None
-    every_stage: bool     # evaluate at every stage (tests of the extrapolation)
+    every_stage: bool     # evaluate at every stage (tests of the stage sums)

@@ -885,11 +885,18 @@ def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_s
         for d in range(3):
             out[i, d] = acc[i, d]
     if stage != 0 and n >= 1 and tau > 0.0:
-        L = samples.shape[0]
-        wpart = 2.0 * _sqrt_gap(h + tau, h) / h
-        for i in range(out.shape[0]):
-            for d in range(3):
-                out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
+        _newest_part(n, tau, h, samples, out)
+
+
+@njit
+def _newest_part(n, tau, h, samples, out):
+    """out += the part [t_(n-1), t_(n-1) + tau] of interval n - 1 (lags [h, h + tau]; w'
+    constant on it, its end sample w_n stored by the push after stage 0)."""
+    L = samples.shape[0]
+    wpart = 2.0 * _sqrt_gap(h + tau, h) / h
+    for i in range(out.shape[0]):
+        for d in range(3):
+            out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
 
 
 @njit
@@ -960,10 +967,7 @@ def _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_s
     for k in range(S):
         tau = offs[k]
         if after_push:
-            wpart = 2.0 * _sqrt_gap(h + tau, h) / h
-            for i in range(nb):
-                for d in range(3):
-                    out[k, i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
+            _newest_part(n, tau, h, samples, out[k])
         if fb > m0:
             _basset_far(n, tau, after_push, h, n - 1 - lay.window, samples, graded.far, out[k])
         _basset_tail(tn + tau, m0, h, samples, w0, tail_count, tail_slip, out[k])
@@ -1106,9 +1110,9 @@ def graded_oseen(lay: Layout, buf: dict, far, *, current: bool, comoving, every:
         every_stage=bool(every_stage), far=far)
 
 
-def graded_basset(lay: Layout, buf: dict, far, *, dt: float, stage_c=(0.0, 0.5, 0.5, 1.0),
+def graded_basset(lay: Layout, buf: dict, far, *, dt: float, stage_c,
                   every_stage: bool = False) -> GradedBasset:
-    """``stage_c``: the integrator's stage times c_s (in steps; rk4 by default), whose
+    """``stage_c``: the integrator's stage times c_s in steps (run.TABLEAUX), whose
     distinct values are the offsets at which the sum is taken at stage 0."""
     c = [float(x) for x in stage_c]
     distinct = sorted(set(c))

@@ -140,8 +140,9 @@ def hydro_of(scene, buf: dict) -> A.Hydro | None:
         matrix=buf["hydro_matrix"], system=buf["hydro_system"], rhs_copy=buf["rhs_copy"])
 
 
-#: the graded sums at every Runge-Kutta stage: False or None, no (the default: extrapolated);
-#: True forces every stage (benchmarks and tests compare the two)
+#: the graded sums at every Runge-Kutta stage: False or None, no (the default: the Oseen sum
+#: extrapolated, the Basset sum at every stage offset once per step); True forces every stage
+#: (benchmarks and tests compare the two)
 EVERY_STAGE = None
 
 

@@ -19,6 +19,7 @@ from swimhpc.beads import graded_history as gh
 from swimhpc.beads import graded_layout as gl
 from swimhpc.beads import history_reference as ref
 from swimhpc.beads import kernel_tables as kt
+from swimhpc.beads.run import TABLEAUX
 from swimhpc.physics import dynamic_oseen
 
 from retarded_cases import EPS, H, NU, OMEGA, RHO_F, T, U, shaking, trajectory
@@ -235,7 +236,7 @@ def test_graded_basset_matches_the_reference(window, cover):
                              cap_fraction=gl.CAP_FRACTION, far_periods=gl.FAR_PERIODS)
     buf = gl.allocate(gl.basset_buffers(lay, 4, n + 2))
     far, err = gh.far_basset(lay, buf, H, (n + 2) * H)
-    g = gh.graded_basset(lay, buf, far, dt=H)
+    g = gh.graded_basset(lay, buf, far, dt=H, stage_c=TABLEAUX["rk4"][2])
     samples = np.zeros((lay.samples, 4, 3))
     w = slip(np.arange(n + 1) * H)
     for m in range(n + 1):
@@ -269,7 +270,7 @@ def test_the_basset_stage_sums_are_the_sums_of_every_stage(window):
     lay = gl.basset_layout_for(H, T, window, n_end + 2)
     buf = gl.allocate(gl.basset_buffers(lay, 4, n_end + 2))
     far, _ = gh.far_basset(lay, buf, H, (n_end + 2) * H)
-    g = gh.graded_basset(lay, buf, far, dt=H)
+    g = gh.graded_basset(lay, buf, far, dt=H, stage_c=TABLEAUX["rk4"][2])
     samples = np.zeros((lay.samples, 4, 3))
     times = np.arange(n_end + 1) * H
     w = a[None] * np.sin(OMEGA * times[:, None, None] + ph[None]) + 0.1 * a[None] * times[:, None, None]
