@@ -28,7 +28,19 @@ The disk cache (docs/beads.md, "How kernels are compiled and cached"):
   system has no locks, one warning, and numba's own atomic writes are all there is.
 
 Compile options are passed through: ``@njit``, ``@njit(inline="always")``,
-``@njit(fastmath={"reassoc", "contract"})``.
+``@njit(fastmath={"reassoc", "contract"})``; one is swimhpc's own, ``@njit(borrowing=True)``:
+
+* **Borrowing kernels.** A kernel that only *borrows* arrays -- it never allocates one,
+  returns one or keeps one beyond the call; its caller owns them -- is compiled without
+  numba's reference counting (numba's ``_nrt=False``; the functions it calls inherit it). By
+  default numba increfs every array of every tuple argument on entry to a function and
+  decrefs it on exit (atomic operations; its pruning pass removes them only from functions
+  whose arguments are bare arrays, not the named tuples of arrays the bead kernels take): 25
+  arrays in and out of each call of the graded history's sums, about a quarter of the graded
+  step's time (docs/beads.md, "How kernels are compiled and cached", item 3). A borrowing
+  kernel that allocates after all fails to compile ("NRT required but not enabled");
+  tests/unit/test_compiled_borrowing.py checks that the compiled code of a borrowing kernel
+  has no reference counting left.
 """
 
 from __future__ import annotations
@@ -147,11 +159,14 @@ def _guard(cache) -> None:
     cache.load_overload, cache.save_overload = load_overload, save_overload
 
 
-def njit(fn=None, **options):
+def njit(fn=None, *, borrowing: bool = False, **options):
     """``numba.njit(cache=True, **options)`` into :data:`FOLDER` (``cache=False`` if there is
-    none). Use as ``@njit`` or ``@njit(inline="always")``."""
-    if "cache" in options:
-        raise TypeError("swimhpc.compiled.njit sets cache itself")
+    none). Use as ``@njit`` or ``@njit(inline="always")``; ``borrowing=True``: no reference
+    counting (module docstring, "Borrowing kernels")."""
+    if "cache" in options or "_nrt" in options:
+        raise TypeError("swimhpc.compiled.njit sets cache and _nrt itself")
+    if borrowing:
+        options["_nrt"] = False
 
     def decorate(func):
         if func.__module__ not in _checked:      # once per kernel module, as it is imported

@@ -244,7 +244,8 @@ class FarOseen(NamedTuple):
     centre: Array         # (n, 3) [oseen_far_centre]: sum of the frame positions of the last period
     moments: Array        # (n, 30, K) [oseen_far_moments] scratch: recentred moments
     centres: Array        # (n, 3) [oseen_far_centres] scratch: the expansion points
-    work: Array           # (64 + K,) [oseen_far_work] scratch (the push's weights from 64)
+    work: Array           # (64 + K,) [oseen_far_work] scratch (from 64: the K weights of a push, the
+                          # K factors of a sum)
     cf: Array             # (6, K) [oseen_far_cf] scratch: coefficients at the pair's u
     m0: Array             # (2, 3) [oseen_far_m0] scratch
     m1: Array             # (3, 3, 3) [oseen_far_m1] scratch
@@ -293,5 +294,6 @@ class GradedBasset(NamedTuple):
     nodes: Array          # (7, 2P) [basset_nodes] scratch: lag, weight, offset of the block
                           # nodes, then their weights at each offset
     index: Array          # (2P, 2) int64 [basset_index] scratch: level and ring slot of each node
+    one_offset: Array     # (1,) [basset_one_offset] scratch: the offset of basset_sum
     far: Optional         # FarBasset or None
     every_stage: bool     # evaluate at every stage (tests of the stage sums)

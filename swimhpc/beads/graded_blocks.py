@@ -43,7 +43,7 @@ def ring_of(lay, level):
     return lay.cap_ring if level == lay.cap_level else lay.ring
 
 
-@njit
+@njit(borrowing=True)
 def combine(blocks, level, a, lay, child_duration):
     """blocks[level] block a from the children 2a, 2a + 1 of level - 1 (channel pairs
     (mean, slope))."""
@@ -59,7 +59,7 @@ def combine(blocks, level, a, lay, child_duration):
                                     + 1.5 * (R[i, c, d] - L[i, c, d]) / D)
 
 
-@njit
+@njit(borrowing=True)
 def complete_levels(n, h, blocks, lay):
     """After level 1 of the block ending at step n: the higher levels that end there."""
     level = 2
@@ -68,7 +68,7 @@ def complete_levels(n, h, blocks, lay):
         level += 1
 
 
-@njit
+@njit(borrowing=True)
 def push_linear(n, h, samples, first_channel, blocks, lay):
     """Level-1 block ending at step n (even) of the piecewise-linear signal in ``samples``
     into channels (first_channel, first_channel + 1): mean (f0 + 2 f1 + f2)/4, slope
@@ -87,7 +87,7 @@ def push_linear(n, h, samples, first_channel, blocks, lay):
             out[i, first_channel + 1, d] = 0.5 * (f2 - f0) / h
 
 
-@njit
+@njit(borrowing=True)
 def push_derivative(n, h, samples, blocks, lay):
     """Level-1 block ending at step n (even) of the slip derivative w' (piecewise constant,
     a = (w1 - w0)/h then b = (w2 - w1)/h): mean (a + b)/2, slope 3 (b - a)/(4h)."""
@@ -104,7 +104,7 @@ def push_derivative(n, h, samples, blocks, lay):
             out[i, W_SLOPE, d] = 0.75 * (b - a) / h
 
 
-@njit
+@njit(borrowing=True)
 def cover(n, lo, lay, out):
     """out[k] = (level, first interval, end, ring slot) of the pieces covering the intervals
     [lo, n - 1), newest first; level 0 is the fine zone as one piece (slot 0: unused). A
@@ -144,7 +144,7 @@ def cover(n, lo, lay, out):
     return k
 
 
-@njit
+@njit(borrowing=True)
 def far_boundary(n, lay):
     """The far zone is the intervals m < far_boundary(n) at step n (aligned to the cap block;
     lags >= lay.far h); 0 without a far zone."""

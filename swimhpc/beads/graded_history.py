@@ -88,7 +88,7 @@ PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 # --- frame positions --------------------------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def frame_y(y, t, comoving):
     """The y coordinate in the frame of the separation at time t: y - X0(t) in the frame
     co-moving with the liquid (retarded-comoving; X0 = int_0^t u0, eq. flow), y in the lab."""
@@ -97,7 +97,7 @@ def frame_y(y, t, comoving):
     return y - shaking.displacement_at(t, comoving.amplitude, comoving.omega, comoving.eps)
 
 
-@njit
+@njit(borrowing=True)
 def frame_positions(pos, t, comoving, out):
     """out[i] = the frame position of bead i at time t (frame_y; x and z unchanged)."""
     for i in range(pos.shape[0]):
@@ -108,7 +108,7 @@ def frame_positions(pos, t, comoving, out):
 
 # --- the second-order Taylor contraction of the far zone ---------------------------------------
 
-@njit
+@njit(borrowing=True)
 def taylor2(R, M0, M1, S, out, scale, work):
     """out += scale [H(R) M0 - sum_cb d_c H_ab M1_cb + 1/2 sum_cdb d_c d_d H_ab S_cdb] for
     H = p(u) 1 - F(u) R R, u = |R|^2; M1[c, b], S[pair(c, d), b] (PAIRS order). With vectors
@@ -187,7 +187,7 @@ def _pair(c, d):
 
 # --- storing the samples -----------------------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def _interval_moments(samples, frame, m, j, out):
     """Interval mean (trapezoid) of G, xi G, xi xi G of bead j over interval m."""
     L = samples.shape[0]
@@ -206,7 +206,7 @@ def _interval_moments(samples, frame, m, j, out):
                 out[12 + 3 * q + b] += 0.5 * x[c] * x[d] * g[b]
 
 
-@njit
+@njit(borrowing=True)
 def _feed(acc, far, samples, frame, first, end, fk):
     """acc[k] += w_k(m) (moments of interval m) for the intervals m in [first, end), fk the
     weights w_k(end - 1) of the newest, w_k(m) = int over interval m of e^{-lambda_k (s - S0)}
@@ -226,7 +226,7 @@ def _feed(acc, far, samples, frame, first, end, fk):
             fk[k] *= far.decay[k]
 
 
-@njit
+@njit(borrowing=True)
 def _push_far(n, h, samples, frame, lay, far):
     """After the sample of step n: advance the far-zone sums to t_n, let the cap block that
     crossed the far boundary in and (finite window) take the interval that left the window
@@ -266,7 +266,7 @@ def _push_far(n, h, samples, frame, lay, far):
                 far.centre[j, d] -= frame[s_old, j, d]
 
 
-@njit
+@njit(borrowing=True)
 def push_oseen(n, h, t0, pos, samples, graded):
     """Store the frame position of step n (the force is already in samples), complete the
     blocks that end at step n, update the far zone."""
@@ -281,7 +281,7 @@ def push_oseen(n, h, t0, pos, samples, graded):
     _push_far(n, h, samples, frame, lay, graded.far)
 
 
-@njit
+@njit(borrowing=True)
 def push_basset(n, h, samples, graded):
     """The slip of step n is in samples: blocks of the slip derivative, the far zone."""
     lay = graded.layout
@@ -291,7 +291,7 @@ def push_basset(n, h, samples, graded):
     _push_basset_far(n, h, samples, lay, graded.far)
 
 
-@njit
+@njit(borrowing=True)
 def _push_basset_far(n, h, samples, lay, far):
     """As _push_far for the slip derivative (the interval leaving the window: far.leave)."""
     if far is None:
@@ -318,7 +318,7 @@ def _push_basset_far(n, h, samples, lay, far):
                     far.sums[k, j, d] -= w * (b[j, d] - a[j, d])
 
 
-@njit
+@njit(borrowing=True)
 def _feed_slip(far, samples, first, end, lag_end, h):
     """far.sums[k] += w_k(m) (w_{m+1} - w_m) for the intervals m in [first, end), lag_end the
     lag of the newer end of interval end - 1; older intervals by the recurrence
@@ -359,7 +359,7 @@ def _put(nodes, q, x, y, z, gx, gy, gz, s, w, two_nu):
     nodes[NODE_W, q] = w * inv * inv * inv
 
 
-@njit
+@njit(borrowing=True)
 def _straddle(lo, hi, h, samples, j, mean, slope):
     """Mean and slope moment of samples[:, j] (piecewise linear) over intervals [lo, hi)."""
     L = samples.shape[0]
@@ -380,7 +380,7 @@ def _straddle(lo, hi, h, samples, j, mean, slope):
         slope[d] *= 12.0 / (D * D * D)
 
 
-@njit
+@njit(borrowing=True)
 def _nodes_of(j, n, tau, h, nu, lo, count, pieces, samples, frame, blocks, lay, current,
               here, nodes, scratch):
     """The quadrature nodes of bead j's past over the cover (time t_n + tau); with current,
@@ -452,7 +452,7 @@ def _nodes_of(j, n, tau, h, nu, lo, count, pieces, samples, frame, blocks, lay, 
 GAUSS_OFFSET = gb.GAUSS
 
 
-@njit(fastmath=True, error_model="numpy")
+@njit(fastmath=True, error_model="numpy", borrowing=True)
 def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
     """sum over the nodes of weight H(x_i - x_node, s) . g_node, the kernel interpolated in
     the tables psi_p, psi_q (kernel_tables; the potential dipole beyond FAR_Y). Three passes
@@ -522,7 +522,7 @@ def _pair_nodes(xi, yi, zi, nodes, count, psi_p, psi_q):
 
 # --- the far zone ------------------------------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def _far_sum(far, factor, centre_count, here, current, out, scale):
     """out[i] += scale sum_j sum_k (second-order Taylor about c_j) of the far-zone moments,
     the accumulators advanced by ``factor`` (K,) to the evaluation time. With current, the
@@ -581,7 +581,7 @@ def _far_sum(far, factor, centre_count, here, current, out, scale):
             taylor2(R, M0, M1, S, out[i], scale, work)
 
 
-@njit(fastmath=True)
+@njit(fastmath=True, borrowing=True)
 def _far_moment_sums(cf, mom, j, K, M0, M1, S):
     """The exponential sums of the moments with the six radial coefficients (p, p_u, p_uu, F,
     F_u, F_uu = rows 0..5 of cf): M0 = (p, F) x G; M1 = (p_u, F_u, F) x delta G; S = (p_u,
@@ -647,7 +647,7 @@ def _interval_into(rx, ry, rz, sa, sb, nu, gx, gy, gz, scale, out_i, table):
     out_i[2] += P * gz - Q * proj * rz
 
 
-@njit
+@njit(borrowing=True)
 def _single_interval(m, frac, lag_a, lag_b, nu, samples, frame, here, current, scale, out,
                      table):
     """The part [t_m, t_m + frac h] of interval m of every source bead, lags [lag_a, lag_b]:
@@ -674,7 +674,7 @@ def _single_interval(m, frac, lag_a, lag_b, nu, samples, frame, here, current, s
                                lag_b, nu, gx, gy, gz, scale, out[i], table)
 
 
-@njit
+@njit(borrowing=True)
 def oseen_sum(n, tau, after_push, h, t0, nu, rho_f, pos, samples, graded, tail_count,
               tail_force, out):
     """out = d^hist at t = t_n + tau: -(1/rho_f) sum_j int_{lags >= h} H . G. after_push: the
@@ -721,7 +721,7 @@ def oseen_sum(n, tau, after_push, h, t0, nu, rho_f, pos, samples, graded, tail_c
                 graded.table, out)
 
 
-@njit
+@njit(borrowing=True)
 def _oseen_tail(t, lag, here, tail_count, tail_force, nu, scale, table, out):
     """out += the window scheme's tail, lags [lag, t] (mean force of the period before the
     window, current separation ``here``); nothing without a tail (count 0)."""
@@ -739,14 +739,14 @@ def _oseen_tail(t, lag, here, tail_count, tail_force, nu, scale, table, out):
                                out[i], table)
 
 
-@njit
+@njit(borrowing=True)
 def _oseen_far(n, tau, after_push, h, nu, m_out, samples, graded, far, scale, out):
     """The far zone's part of oseen_sum (nothing without a far zone)."""
     if far is None:
         return
     here = graded.here
     K = far.rates.shape[0]
-    factor = np.empty(K)
+    factor = far.work[64:64 + K]
     for k in range(K):
         factor[k] = math.exp(-far.rates[k] * tau) if after_push else far.decay[k]
     count_c = min(n + 1 if after_push else n, graded.layout.period)
@@ -758,7 +758,7 @@ def _oseen_far(n, tau, after_push, h, nu, m_out, samples, graded, far, scale, ou
                          samples, graded.frame, here, graded.current, scale, out, graded.table)
 
 
-@njit
+@njit(borrowing=True)
 def _remember(past, past_t, t, value):
     """Keep ``value`` (n, 3) at time t as the newest of the last three evaluations."""
     for i in range(value.shape[0]):
@@ -771,7 +771,7 @@ def _remember(past, past_t, t, value):
     past_t[2] = t
 
 
-@njit
+@njit(borrowing=True)
 def _extrapolate(past, past_t, t, out):
     """out = the quadratic Lagrange extrapolation to t of the last three evaluations."""
     a = past_t[0]
@@ -785,7 +785,7 @@ def _extrapolate(past, past_t, t, out):
             out[i, d] = la * past[0, i, d] + lb * past[1, i, d] + lc * past[2, i, d]
 
 
-@njit
+@njit(borrowing=True)
 def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tail_count,
                       tail_force, out):
     """d^hist at stage ``stage`` (t = t_n + tau). The graded sum is evaluated at t_n when n is
@@ -810,7 +810,7 @@ def oseen_disturbance(n, tau, stage, h, t0, nu, rho_f, pos, samples, graded, tai
                 out)
 
 
-@njit
+@njit(borrowing=True)
 def _stage_tail(n, tau, h, t0, nu, rho_f, pos, samples, graded, tail_count, tail_force, out):
     """out += what a window shorter than the run adds at t_n + tau to the extrapolated sum of
     its lags [h, (n - m0) h]: the start [t_m0, t_m0 + tau] of its oldest interval m0 (the
@@ -838,18 +838,18 @@ def _sqrt_gap(a, b):
     return (a - b) / (math.sqrt(a) + math.sqrt(b))
 
 
-@njit
+@njit(borrowing=True)
 def basset_sum(n, tau, after_push, h, samples, w0, graded, tail_count, tail_slip, out):
     """out = int_0^{t-h} w'(t') / sqrt(t - t') dt' at t = t_n + tau (no jump term): the fine
     intervals, blocks and far zone of the slip derivative, the window scheme's tail.
     after_push: the slip of step n is stored and pushed (Runge-Kutta stages > 0)."""
-    offs = np.empty(1)
+    offs = graded.one_offset
     offs[0] = tau
     _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_slip,
                  out.reshape((1, out.shape[0], 3)))
 
 
-@njit
+@njit(borrowing=True)
 def _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out):
     """out += the window scheme's tail [0, t_m0] by parts, with the mean slip wbar of the
     period before t_m0 (nothing without a window or a tail, m0 = 0 or count 0)."""
@@ -864,7 +864,7 @@ def _basset_tail(t, m0, h, samples, w0, tail_count, tail_slip, out):
             out[i, d] += (samples[m0 % L, i, d] - wbar) * sc + (wbar - w0[i, d]) * st
 
 
-@njit
+@njit(borrowing=True)
 def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_slip, out):
     """I_i at stage ``stage`` (t = t_n + tau). At stage 0 the sum over the intervals complete
     at t_n (m <= n - 2; from the window's oldest, m0, on) is taken at every distinct stage
@@ -888,7 +888,7 @@ def basset_disturbance(n, tau, stage, h, samples, w0, graded, tail_count, tail_s
         _newest_part(n, tau, h, samples, out)
 
 
-@njit
+@njit(borrowing=True)
 def _newest_part(n, tau, h, samples, out):
     """out += the part [t_(n-1), t_(n-1) + tau] of interval n - 1 (lags [h, h + tau]; w'
     constant on it, its end sample w_n stored by the push after stage 0)."""
@@ -899,7 +899,7 @@ def _newest_part(n, tau, h, samples, out):
             out[i, d] += (samples[n % L, i, d] - samples[(n - 1) % L, i, d]) * wpart
 
 
-@njit
+@njit(borrowing=True)
 def _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_slip, out):
     """out[k] = the sum over lags >= h at t = t_n + offs[k], for every offset k in one pass
     over the cover and the samples (the loads shared, the kernel weights per offset): the
@@ -973,7 +973,7 @@ def _basset_sums(n, after_push, offs, h, samples, w0, graded, tail_count, tail_s
         _basset_tail(tn + tau, m0, h, samples, w0, tail_count, tail_slip, out[k])
 
 
-@njit(fastmath=True)
+@njit(fastmath=True, borrowing=True)
 def _basset_nodes_at(count, nodes, index, blocks, offs, out):
     """out[k] += sum over the block nodes of weight / sqrt(lag + offs[k]) (mean + slope
     offset) of w', for every offset k (weights first: vectorised square roots)."""
@@ -992,26 +992,26 @@ def _basset_nodes_at(count, nodes, index, blocks, offs, out):
                     out[k, i, d] += nodes[3 + k, q] * v
 
 
-@njit
+@njit(borrowing=True)
 def _stage_factors(far, tau):
-    """e^{-lambda_k tau} (K,) from the two-slot cache far.factors (a Runge-Kutta step has at
-    most a few distinct stage offsets: RK4 h/2 twice, then h)."""
+    """The row of the two-slot cache far.factors whose first K entries are e^{-lambda_k tau}
+    (a Runge-Kutta step has at most a few distinct stage offsets: RK4 h/2 twice, then h)."""
     K = far.rates.shape[0]
     F = far.factors
     key = tau + 1.0
     for r in range(2):
         if F[r, K] == key:
-            return F[r, :K]
+            return r
     # replace the slot not used last: slot 0 holds the newest entry
     for k in range(K + 1):
         F[1, k] = F[0, k]
     for k in range(K):
         F[0, k] = math.exp(-far.rates[k] * tau)
     F[0, K] = key
-    return F[0, :K]
+    return 0
 
 
-@njit
+@njit(borrowing=True)
 def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
     """The far zone's part of basset_sum (nothing without a far zone)."""
     if far is None:
@@ -1021,7 +1021,7 @@ def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
     # the sums are at t_n after the push (e^{-lambda tau}), at t_(n-1) before it
     # (e^{-lambda (h + tau)})
     before = not after_push and tau == 0.0
-    fac = far.decay if before else _stage_factors(far, tau)
+    fac = far.decay if before else far.factors[_stage_factors(far, tau)]
     for kk in range(far.rates.shape[0]):
         f = fac[kk] if after_push or before else fac[kk] * far.decay[kk]
         for i in range(nb):
@@ -1036,7 +1036,7 @@ def _basset_far(n, tau, after_push, h, m_out, samples, far, out):
                 out[i, d] += wgt * (samples[(m_out + 1) % L, i, d] - samples[m_out % L, i, d])
 
 
-@njit
+@njit(borrowing=True)
 def _straddle_derivative(lo, hi, h, samples, off, wk, out):
     """out += wk (mean + slope off) of w' (piecewise constant) over the intervals [lo, hi)."""
     L = samples.shape[0]
@@ -1123,5 +1123,6 @@ def graded_basset(lay: Layout, buf: dict, far, *, dt: float, stage_c,
                         offsets=np.array(distinct) * dt,
                         stage_index=np.array([distinct.index(x) for x in c], dtype=np.int64),
                         stage_sums=buf["basset_stage_sums"], pieces=buf["basset_pieces"],
-                        nodes=buf["basset_nodes"], index=buf["basset_index"], far=far,
+                        nodes=buf["basset_nodes"], index=buf["basset_index"],
+                        one_offset=buf["basset_one_offset"], far=far,
                         every_stage=bool(every_stage))

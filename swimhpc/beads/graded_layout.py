@@ -190,7 +190,8 @@ def basset_buffers(lay: Layout, n_beads: int, run_steps: int):
            ("basset_stage_sums", (MAX_OFFSETS, n_beads, 3), "float64", True),
            ("basset_pieces", (pieces, 4), "int64", True),
            ("basset_nodes", (3 + MAX_OFFSETS, 2 * pieces), "float64", True),
-           ("basset_index", (2 * pieces, 2), "int64", True)]
+           ("basset_index", (2 * pieces, 2), "int64", True),
+           ("basset_one_offset", (1,), "float64", True)]
     if lay.far:
         out += [("basset_far_sums", (terms, n_beads, 3), "float64", False),
                 ("basset_far_factors", (2, terms + 1), "float64", True)]

@@ -46,7 +46,7 @@ CHECKS = ("ok", "nan", "overlap", "stretch", "mobility", "energy")
 
 # --- linear algebra of the stage solve -------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def solve_in_place(A, b):
     """Gaussian elimination with partial pivoting; b is overwritten by the solution."""
     n = b.shape[0]
@@ -79,7 +79,7 @@ def solve_in_place(A, b):
         b[k] = s / A[k, k]
 
 
-@njit
+@njit(borrowing=True)
 def cholesky_factor_in_place(A) -> bool:
     """Cholesky factor of a symmetric matrix into its lower triangle. Returns False (A
     spoilt) if A is not positive definite (a NaN pivot counts as not positive)."""
@@ -100,7 +100,7 @@ def cholesky_factor_in_place(A) -> bool:
     return True
 
 
-@njit
+@njit(borrowing=True)
 def stage_matrix(M, zeta, implicit_mass, mass, out):
     """out = zeta M + diag(1 + implicit_mass / m_i): the matrix of the per-stage implicit
     solve (added mass and newest Basset interval on the left, coupling through M)."""
@@ -114,7 +114,7 @@ def stage_matrix(M, zeta, implicit_mass, mass, out):
             out[3 * i + d, 3 * i + d] += diag
 
 
-@njit
+@njit(borrowing=True)
 def cholesky_solve_in_place(A, b) -> bool:
     """Solve A x = b for symmetric A by Cholesky (lower triangle of A overwritten, b becomes
     x). Returns False, with A and b spoilt, if A is not positive definite."""
@@ -136,7 +136,7 @@ def cholesky_solve_in_place(A, b) -> bool:
 
 # --- pointwise terms: each optional part is an argument, None when off ------------------------
 
-@njit
+@njit(borrowing=True)
 def or_zero(value):
     """A coefficient of an optional term: 0 when the term is off (None)."""
     if value is None:
@@ -144,28 +144,28 @@ def or_zero(value):
     return value
 
 
-@njit
+@njit(borrowing=True)
 def _gravity(pos, mass, gravity, out):
     if gravity is None:
         return
     terms.weight(pos, mass, gravity.m_f, gravity.g, out)
 
 
-@njit
+@njit(borrowing=True)
 def _springs(pos, springs, out):
     if springs is None:
         return
     terms.spring(pos, springs.pairs, springs.c, springs.b, out)
 
 
-@njit
+@njit(borrowing=True)
 def _bending(pos, bending, out):
     if bending is None:
         return
     terms.bending(pos, bending.kappa, out)
 
 
-@njit
+@njit(borrowing=True)
 def potential_forces(pos, mass, potentials, out):
     """out = F^(P): weight and buoyancy, springs, bending (those that are on)."""
     out[:] = 0.0
@@ -174,7 +174,7 @@ def potential_forces(pos, mass, potentials, out):
     _bending(pos, potentials.bending, out)
 
 
-@njit
+@njit(borrowing=True)
 def _fluid_force(m_f, du0):
     """F^(0) = m_f du0/dt, 0 when off."""
     if m_f is None:
@@ -194,7 +194,7 @@ def _add_tensor_block(M, i, j, a, c, rx, ry, rz, scale):
             M[3 * i + p, 3 * j + q] += scale * v
 
 
-@njit
+@njit(borrowing=True)
 def pair_tensor(r, oseen, rpy, dynamic):
     """(a, c) of the coupling tensor a 1 + c r_hat r_hat (exactly one kind is not None)."""
     # numba removes the branch of an argument that is None, but compiles both branches of
@@ -212,7 +212,7 @@ def pair_tensor(r, oseen, rpy, dynamic):
     return a, c
 
 
-@njit
+@njit(borrowing=True)
 def coupling(pos, hydro):
     """hydro.matrix = M_ij: the part of the disturbance that is solved for implicitly."""
     M = hydro.matrix
@@ -229,7 +229,7 @@ def coupling(pos, hydro):
             _add_tensor_block(M, j, i, a, c, rx / r, ry / r, rz / r, 1.0)
 
 
-@njit
+@njit(borrowing=True)
 def solve_forces(pos, mass, zeta, implicit_mass, hydro, rhs, G):
     """G = the forces F^(1) of the stage: the 3N x 3N implicit solve with hydrodynamic
     interaction, a diagonal one without."""
@@ -260,7 +260,7 @@ def solve_forces(pos, mass, zeta, implicit_mass, hydro, rhs, G):
 
 # --- checks and records ------------------------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def kinetic(vel, mass, added_mass):
     mu = or_zero(added_mass)
     e = 0.0
@@ -269,7 +269,7 @@ def kinetic(vel, mass, added_mass):
     return e
 
 
-@njit
+@njit(borrowing=True)
 def _longest_bond(pos, springs):
     """(3, length) for a spring longer than max_length, else (0, 0)."""
     if springs is None:
@@ -285,7 +285,7 @@ def _longest_bond(pos, springs):
     return 0, 0.0
 
 
-@njit
+@njit(borrowing=True)
 def _mobility_positive(pos, mobility, M):
     """The grand mobility 1/zeta + steady Oseen stays positive definite (appendix A)."""
     if mobility is None:
@@ -331,7 +331,7 @@ def checks(pos, vel, model, hydro):
     return 0, 0.0
 
 
-@njit
+@njit(borrowing=True)
 def _record_positions(positions, k, pos):
     if positions is None:
         return
@@ -340,7 +340,7 @@ def _record_positions(positions, k, pos):
             positions[k, i, d] = pos[i, d]
 
 
-@njit
+@njit(borrowing=True)
 def record_sample(record, k, t, pos, mass, mtot):
     """Sample k: time, centre-of-mass height y_c (and positions, when recorded)."""
     yc = 0.0
@@ -364,7 +364,7 @@ def record_sample(record, k, t, pos, mass, mtot):
 # the None-pruning only where the optional part is an argument of the function it is inlined
 # into: _run therefore takes the parts of Effects as arguments.
 
-@njit
+@njit(borrowing=True)
 def _run(state, model, rk, hydro, basset, oseen, window, record, n0, n1):
     """:func:`run` with the parts of Effects as arguments."""
     pos = state.positions
@@ -485,7 +485,7 @@ def _run(state, model, rk, hydro, basset, oseen, window, record, n0, n1):
     return 0, min(n1, model.n_steps), 0.0
 
 
-@njit
+@njit(borrowing=True)
 def run(state, model, rk, effects, record, n0, n1):
     """Integrate steps [n0, n1) from the state at step n0: at every step n the checks, the
     sample (every ``record.every`` steps), then the step to n + 1; at n1 = model.n_steps also

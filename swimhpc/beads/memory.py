@@ -37,7 +37,7 @@ def sqrt_gap(a, b):
     return (a - b) / (math.sqrt(a) + math.sqrt(b))
 
 
-@njit(fastmath={"reassoc", "contract"})
+@njit(fastmath={"reassoc", "contract"}, borrowing=True)
 def _pair_sums(cp0, cp1, cq0, cq1, fr, Zj, Zi, rx, ry, rz):
     """sum_k of the interpolated exponential-fit coefficients times the accumulators of beads
     j and i (Z[., d, k]): the flows at i and at j of one pair. Reassociation lets the compiler
@@ -73,7 +73,7 @@ def _pair_sums(cp0, cp1, cq0, cq1, fr, Zj, Zi, rx, ry, rz):
 
 # --- Basset: I_i = int_0^{t-h} w'(tau) / sqrt(t - tau) dtau (+ jump) -------------------------
 
-@njit
+@njit(borrowing=True)
 def _basset_exponential(n, stage, h, samples, expo, out):
     """The exponential scheme's part of I_i; False (nothing done) for the other schemes."""
     if expo is None:
@@ -100,7 +100,7 @@ def _basset_exponential(n, stage, h, samples, expo, out):
     return True
 
 
-@njit
+@njit(borrowing=True)
 def _basset_sampled(n, tau, h, stage, samples, w0, window, out):
     """Every stored interval (full), or the window and its mean tail (window)."""
     nb = out.shape[0]
@@ -134,7 +134,7 @@ def _basset_sampled(n, tau, h, stage, samples, w0, window, out):
                 out[i, d] += (wc[i, d] - wbar) * sc + (wbar - w0[i, d]) * st_
 
 
-@njit
+@njit(borrowing=True)
 def _basset_graded(n, tau, h, stage, basset, graded, window, out):
     """The graded scheme's I_i (swimhpc.beads.graded_history); False for the others."""
     if graded is None:
@@ -175,6 +175,15 @@ def basset_integral(n, tau, h, stage, basset, window):
                 out[i, d] += w0[i, d] * jump
 
 
+@njit(borrowing=True)
+def store(samples, s, value):
+    """samples[s] = value (n, 3), element by element: numba's array assignment checks for
+    overlap and may copy through a temporary, which a borrowing kernel cannot allocate."""
+    for i in range(value.shape[0]):
+        for d in range(3):
+            samples[s, i, d] = value[i, d]
+
+
 @njit(inline="always")
 def push_basset(n, h, basset):
     """Store the slip of t_n; advance the Markovian accumulators to t_n."""
@@ -184,22 +193,22 @@ def push_basset(n, h, basset):
     w = basset.slip
     L = samples.shape[0]
     s = n % L
-    samples[s] = w
+    store(samples, s, w)
     if n == 0:
-        basset.initial_slip[:] = w
+        store(basset.initial_slip.reshape((1,) + w.shape), 0, w)
         return
     _push_basset_exponential(n, h, samples, s, (n - 1) % L, basset.exponential)
     _push_basset_graded(n, h, samples, basset.graded)
 
 
-@njit
+@njit(borrowing=True)
 def _push_basset_graded(n, h, samples, graded):
     if graded is None:
         return
     graded_history.push_basset(n, h, samples, graded)
 
 
-@njit
+@njit(borrowing=True)
 def _push_basset_exponential(n, h, samples, s, sm, expo):
     if expo is None:
         return
@@ -216,7 +225,7 @@ def _push_basset_exponential(n, h, samples, s, sm, expo):
 
 # --- dynamic Oseen: d_i^hist = -(1/rho_f) sum_j int_0^{t-h} H(r_ij, t - t') G_j(t') dt' -------
 
-@njit
+@njit(borrowing=True)
 def interval_weight(rx, ry, rz, sa, sb, nu, gx, gy, gz, scale, out_i):
     """out_i += scale int_{sa}^{sb} H(r, s) ds . g."""
     r = math.sqrt(rx * rx + ry * ry + rz * rz)
@@ -230,7 +239,7 @@ def interval_weight(rx, ry, rz, sa, sb, nu, gx, gy, gz, scale, out_i):
     out_i[2] += scale * (P * gz - Q * proj * rz)
 
 
-@njit
+@njit(borrowing=True)
 def _oseen_exponential(n, stage, pos, scale, samples, expo, out):
     """The exponential scheme's d_i^hist; False (nothing done) for the other schemes."""
     if expo is None:
@@ -274,7 +283,7 @@ def _oseen_exponential(n, stage, pos, scale, samples, expo, out):
     return True
 
 
-@njit
+@njit(borrowing=True)
 def _separation(pos, i, j, s1, s2, retarded, t):
     """r_i(t) - r_j at the interval [t_m, t_m+1] (s1, s2 its slots): current, or retarded with
     the mean of the stored frame positions of the interval's ends (arguments.Retarded)."""
@@ -288,7 +297,7 @@ def _separation(pos, i, j, s1, s2, retarded, t):
     return rx, ry, rz
 
 
-@njit
+@njit(borrowing=True)
 def _oseen_sampled(n, tau, t0, h, stage, pos, oseen, window, scale, out):
     """Every stored interval (full), or the window and its mean-force tail (window)."""
     first = stage == 0
@@ -343,7 +352,7 @@ def oseen_disturbance(n, tau, t0, h, stage, pos, oseen, window):
         _oseen_sampled(n, tau, t0, h, stage, pos, oseen, window, scale, out)
 
 
-@njit
+@njit(borrowing=True)
 def _oseen_graded(n, tau, t0, h, stage, pos, oseen, graded, window, out):
     """The graded scheme's d_i^hist (swimhpc.beads.graded_history); False for the others."""
     if graded is None:
@@ -368,7 +377,7 @@ def push_oseen(n, h, t0, pos, forces, oseen):
     samples = oseen.samples
     L = samples.shape[0]
     s = n % L
-    samples[s] = forces
+    store(samples, s, forces)
     _push_positions(s, pos, oseen.retarded, t0 + n * h)
     _push_oseen_graded(n, h, t0, pos, samples, oseen.graded)
     if n == 0:
@@ -376,21 +385,21 @@ def push_oseen(n, h, t0, pos, forces, oseen):
     _push_oseen_exponential(samples, s, (n - 1) % L, oseen.exponential)
 
 
-@njit
+@njit(borrowing=True)
 def _push_positions(s, pos, retarded, t):
     if retarded is None:
         return
     graded_history.frame_positions(pos, t, retarded.comoving, retarded.positions[s])
 
 
-@njit
+@njit(borrowing=True)
 def _push_oseen_graded(n, h, t0, pos, samples, graded):
     if graded is None:
         return
     graded_history.push_oseen(n, h, t0, pos, samples, graded)
 
 
-@njit
+@njit(borrowing=True)
 def _push_oseen_exponential(samples, s, sm, expo):
     if expo is None:
         return
@@ -407,7 +416,7 @@ def _push_oseen_exponential(samples, s, sm, expo):
 
 # --- window scheme: the tail mean ------------------------------------------------------------
 
-@njit
+@njit(borrowing=True)
 def _tail_add(row, part, m, sign):
     """row += sign * the sample of step m of an optional memory part (Basset or Oseen)."""
     if part is None:

@@ -54,8 +54,9 @@ def bending(pos, kappa, out) -> float:
     for i in range(n):
         im = (i - 1) % n
         ip = (i + 1) % n
-        ra = pos[im] - pos[i]          # R_{i-1}
-        rb = pos[i] - pos[ip]          # R_i
+        # R_{i-1} and R_i as tuples (no array temporaries: the kernels allocate nothing)
+        ra = (pos[im, 0] - pos[i, 0], pos[im, 1] - pos[i, 1], pos[im, 2] - pos[i, 2])
+        rb = (pos[i, 0] - pos[ip, 0], pos[i, 1] - pos[ip, 1], pos[i, 2] - pos[ip, 2])
         la = math.sqrt(ra[0] ** 2 + ra[1] ** 2 + ra[2] ** 2)
         lb = math.sqrt(rb[0] ** 2 + rb[1] ** 2 + rb[2] ** 2)
         cb = (ra[0] * rb[0] + ra[1] * rb[1] + ra[2] * rb[2]) / (la * lb)

@@ -97,8 +97,9 @@ def _arrays(value, path=()):
 def test_a_bead_run_allocates_exactly_its_declared_buffers(scenes_dir, name):
     """Counts every byte a run allocates (tracemalloc sees numpy's allocations; numba's own
     runtime counts those of compiled code): preparing a run allocates the declared buffers
-    and the scene's parameters, integrating allocates nothing, and every array the kernel
-    gets is a declared buffer or a named parameter."""
+    and the scene's parameters, integrating allocates nothing (the compiled step not even an
+    argument wrapper: its kernels are borrowing), and every array the kernel gets is a
+    declared buffer or a named parameter."""
     import tracemalloc
 
     from numba.core.runtime import _nrt_python, rtsys
@@ -133,9 +134,10 @@ def test_a_bead_run_allocates_exactly_its_declared_buffers(scenes_dir, name):
         _nrt_python.memsys_enable_stats()
         nrt = rtsys.get_allocation_stats().alloc
         run.advance()
-        # numba counts one allocation for each argument array it wraps, and none else: the
-        # kernel allocates nothing
-        assert rtsys.get_allocation_stats().alloc - nrt == len(list(_arrays(run.args)))
+        # the step's kernels are borrowing (swimhpc.compiled): numba's runtime neither wraps
+        # the argument arrays nor allocates anything (with reference counting it counted one
+        # allocation per argument array; an allocation in a borrowing kernel does not compile)
+        assert rtsys.get_allocation_stats().alloc - nrt == 0
         assert tracemalloc.get_traced_memory()[1] - start < 16_000
     finally:
         _nrt_python.memsys_disable_stats()
