@@ -176,12 +176,12 @@ def basset_integral(n, tau, h, stage, basset, window):
 
 
 @njit(borrowing=True)
-def store(samples, s, value):
-    """samples[s] = value (n, 3), element by element: numba's array assignment checks for
+def copy_into(dst, src):
+    """dst[:] = src for (n, 3) arrays, element by element: numba's array assignment checks for
     overlap and may copy through a temporary, which a borrowing kernel cannot allocate."""
-    for i in range(value.shape[0]):
+    for i in range(src.shape[0]):
         for d in range(3):
-            samples[s, i, d] = value[i, d]
+            dst[i, d] = src[i, d]
 
 
 @njit(inline="always")
@@ -193,9 +193,9 @@ def push_basset(n, h, basset):
     w = basset.slip
     L = samples.shape[0]
     s = n % L
-    store(samples, s, w)
+    copy_into(samples[s], w)
     if n == 0:
-        store(basset.initial_slip.reshape((1,) + w.shape), 0, w)
+        copy_into(basset.initial_slip, w)
         return
     _push_basset_exponential(n, h, samples, s, (n - 1) % L, basset.exponential)
     _push_basset_graded(n, h, samples, basset.graded)
@@ -377,7 +377,7 @@ def push_oseen(n, h, t0, pos, forces, oseen):
     samples = oseen.samples
     L = samples.shape[0]
     s = n % L
-    store(samples, s, forces)
+    copy_into(samples[s], forces)
     _push_positions(s, pos, oseen.retarded, t0 + n * h)
     _push_oseen_graded(n, h, t0, pos, samples, oseen.graded)
     if n == 0:
