@@ -13,9 +13,12 @@ flagged-node list, the sum and the clearing of phi.
 
 The default is the paper's set-up: a 151^3 box with walls in x and z and a capsule of radius
 13.2 cells with 642 nodes (the paper's units). Times are medians of ``--repeat`` runs; the
-fluid step is the fused MRT step of :mod:`swimhpc.lbm.stream` with the drive and the force
-field on (what a capsule run calls). Every figure in benchmarks/RESULTS.md's capsule section
-is printed here.
+fluid step is the fused MRT step of :mod:`swimhpc.lbm.stream` with the drive, the force
+field and the macroscopic output on (what a capsule run calls: the stepper's kernel,
+``stream.step_kernel``), and, as a baseline in the same run, the plain kernel
+``stream.fused_step`` (no prefetches) on the same arrays. The last line gives the first call of
+the fluid step and of the redo: their compilation when NUMBA_CACHE_DIR is empty. Every figure in
+benchmarks/RESULTS.md's capsule section is printed here.
 """
 
 from __future__ import annotations
@@ -42,8 +45,16 @@ from swimhpc.lbm.run import Simulation  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def median_time(fn, repeat: int, inner: int = 1) -> float:
+#: seconds of the first call of each kernel timed with a name: its compilation on an empty
+#: numba cache, its load from the cache otherwise
+FIRST_CALL: dict[str, float] = {}
+
+
+def median_time(fn, repeat: int, inner: int = 1, name: str | None = None) -> float:
+    t0 = time.perf_counter()
     fn()                                              # compile / warm up
+    if name is not None:
+        FIRST_CALL[name] = time.perf_counter() - t0
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -77,11 +88,14 @@ def main() -> None:
     macro = sim.stepper._macro
     mrt = collision.parameters(scene.numerics)
     rep = args.repeat
-    t_mrt = median_time(lambda: stream.fused_step(st.current, st.following, st.grid, mrt,
-                                                  drive, field, macro), rep)
+    kernel = stream.step_kernel(st.grid)                   # the stepper's kernel
+    t_mrt = median_time(lambda: kernel(st.current, st.following, st.grid, mrt,
+                                drive, field, macro), rep, name="fluid step (grouped kernel)")
+    t_plain = median_time(lambda: stream.fused_step(st.current, st.following, st.grid, mrt,
+                                                    drive, field, macro), rep)
     t_vd = median_time(lambda: vd.collide_flagged(
         st.planes[0], st.planes[1], st.layout.pitch, st.shape, c._nodes, c._n_flagged,
-        c.vd_par, drive, field, macro), rep, 5)
+        c.vd_par, drive, field, macro), rep, 5, name="variable-density redo")
     shear, bend, vol = c.terms
     parts = {}
     parts["neo-Hookean (membrane)"] = median_time(
@@ -106,8 +120,10 @@ def main() -> None:
     total = sum(parts.values())
 
     print()
-    print(f"fluid step (MRT, drive + field + macro output): {t_mrt * 1e3:.2f} ms "
-          f"({st.layout.cells / t_mrt / 1e6:.1f} MLUPS)")
+    print(f"fluid step (MRT, drive + field + macro output; {kernel.__name__}): "
+          f"{t_mrt * 1e3:.2f} ms ({st.layout.cells / t_mrt / 1e6:.1f} MLUPS)")
+    print(f"the same with the plain kernel (fused_step, no prefetches): {t_plain * 1e3:.2f} ms "
+          f"({st.layout.cells / t_plain / 1e6:.1f} MLUPS): {t_plain / t_mrt:.2f}x slower")
     print()
     print("| part | us per step | % of the fluid step |")
     print("|---|---|---|")
@@ -120,6 +136,8 @@ def main() -> None:
           f"(notes: 1.4-2.1 us)")
     print(f"target: all capsule work <= 15 % of a fluid step at {n_nodes} nodes: "
           f"{'met' if total <= 0.15 * t_mrt else 'NOT met'} ({100 * total / t_mrt:.1f} %)")
+    print("first calls (compilation on an empty numba cache, else the load from it): "
+          + ", ".join(f"{k} {v:.1f} s" for k, v in FIRST_CALL.items()))
     if args.interior:
         interior_parts(c, rep)
 

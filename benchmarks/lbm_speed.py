@@ -1,7 +1,8 @@
 """Speed of the lattice Boltzmann fluid step against the machine's memory bandwidth and lbmpy.
 
     .venv/bin/python benchmarks/lbm_speed.py [--sizes 64 128] [--threads 1 2] [--repeats 5]
-        [--no-lbmpy] [--scan-padding] [--costs] [--collision-forms] [--compile-times]
+        [--precisions float64 float32] [--no-lbmpy] [--phases] [--scan-padding] [--costs]
+        [--collision-forms] [--compile-times]
 
 Prints, in one run (so that the ratios share the machine's state):
 
@@ -10,15 +11,24 @@ Prints, in one run (so that the ratios share the machine's state):
   written line;
 * the roofline of a D3Q19 cell update from it: 456 bytes per float64 update (19 reads +
   19 writes + 19 write-allocate reads), 228 per float32 update;
-* MLUPS (million lattice-cell updates per second) of the fused stream-collide step
-  (``swimhpc.lbm.stream.fused_step``: periodic box, BGK, no force) for every size, thread
-  count and precision, its fraction of the roofline, and lbmpy's MLUPS on the same grid and
-  collision (SRT, D3Q19, compressible second-order equilibrium, generated C with AVX-512 and
-  OpenMP; the faster of lbmpy with and without its streaming stores; lbmpy's kernel alone,
-  its periodic ghost-layer exchange not timed, while our figure includes the periodic wrap);
+* MLUPS (million lattice-cell updates per second) of the fused stream-collide step the
+  stepper uses (``swimhpc.lbm.stream.step_kernel``: for these grids ``fused_step_grouped``,
+  with the next row prefetched; periodic box, BGK, no force) for every size, thread count and
+  precision, its fraction of the roofline; in the same run the same step without the
+  prefetches (``fused_step``), the *copy floor* (the 19 populations copied row by row with the
+  same streaming stores and no arithmetic: what any kernel with this memory traffic can at
+  most reach, no roofline assumption in it), and lbmpy's MLUPS on the same grid and collision
+  (SRT, D3Q19, compressible second-order equilibrium, generated C with OpenMP and the widest
+  vector instructions of the host, AVX-512 or AVX2; the faster of lbmpy with and without its
+  streaming stores; lbmpy's kernel alone, its periodic ghost-layer exchange not timed, while
+  our figure includes the periodic wrap);
 * ``--costs``: the cost of the body force (Guo terms), of the walls (boundary pre-pass and
   the wall layers) and of MRT relative to the bare step, and of an off effect (the same
   scene with body force and walls off against the bare kernel);
+* ``--phases``: at the largest size, float64, per thread count: the collision alone
+  (BGK and MRT, both with Guo forcing, on a row buffer that stays in cache: no memory
+  traffic), against the whole step and the copy floor; and the walls' boundary pre-pass of
+  that box in the links' order (population, then node) against node order;
 * ``--scan-padding``: MLUPS against the padding between the population planes;
 * ``--collision-forms``: the BGK collision as written (the 9 pairs of opposite velocities
   unrolled, :mod:`swimhpc.lbm.collision`) against the same equations as one loop over the 19
@@ -88,7 +98,7 @@ def _timed(fn) -> float:
 
 
 class Ours:
-    def __init__(self, n: int, dtype: str, par=None, force=None, pad_lines=None):
+    def __init__(self, n: int, dtype: str, par=None, force=None, pad_lines=None, kernel=None):
         self.state = raw_state((n, n, n), dtype)
         if pad_lines is not None:    # the same grid with another plane padding
             lay = layout.make_layout((n, n, n), dtype, pad_lines)
@@ -101,12 +111,49 @@ class Ours:
         self.par = par or collision.BGK(1.0 / 0.8)
         self.force = force
         self.cells = n ** 3
+        self.kernel = kernel or stream.step_kernel(self.state.grid)
 
     def batch(self) -> None:
         st = self.state
         for _ in range(BATCH):
-            stream.fused_step(st.current, st.following, st.grid, self.par, self.force, None,
-                              None)
+            self.kernel(st.current, st.following, st.grid, self.par, self.force, None, None)
+            st.step += 1
+
+
+@njit(parallel=True)
+def _copy_rows(src, dst, pitch, nx, ny, nz):
+    """dst = src population by population, row by row, with whole-line streaming stores:
+    the fused step's memory traffic (19 rows read, 19 streamed out per (x, y)) without its
+    arithmetic. nz * itemsize must be a multiple of 64 (rows line-aligned)."""
+    lanes = 64 // src.itemsize
+    for x in numba.prange(nx):
+        for y in range(ny):
+            for q in range(19):
+                b = q * pitch + (x * ny + y) * nz
+                for z in range(0, nz, lanes):
+                    stream._stream_line(dst, b + z, src, b + z)
+        stream._store_fence()
+
+
+class CopyFloor(Ours):
+    """The copy floor on the same planes as :class:`Ours` (rows of whole cache lines only:
+    :meth:`fits`)."""
+
+    @staticmethod
+    def fits(n: int, dtype: str) -> bool:
+        """Whether rows of n nodes are whole cache lines (the streaming stores need it)."""
+        return n * np.dtype(dtype).itemsize % 64 == 0
+
+    def __init__(self, n: int, dtype: str):
+        if not self.fits(n, dtype):
+            raise ValueError(f"--sizes {n}: the copy floor needs rows of whole 64-byte lines "
+                             f"({n} {dtype} nodes are {n * np.dtype(dtype).itemsize} bytes)")
+        super().__init__(n, dtype)
+
+    def batch(self) -> None:
+        st, g = self.state, self.state.grid
+        for _ in range(BATCH):
+            _copy_rows(st.current, st.following, g.pitch, g.nx, g.ny, g.nz)
             st.step += 1
 
 
@@ -160,7 +207,7 @@ class Lbmpy:
         cpu = CpuOptions(openmp=OpenMpOptions(enable=True, num_threads=threads),
                          vectorize=VectorizationOptions(enable=True, assume_inner_stride_one=True,
                                                         use_nontemporal_stores=streaming))
-        config = ps.CreateKernelConfig(target=ps.Target.X86_AVX512, cpu=cpu,
+        config = ps.CreateKernelConfig(target=vector_target(), cpu=cpu,
                                        default_dtype=dtype, ghost_layers=1)
         self.kernel = create_lb_function(lbm_config=cfg, lbm_optimisation=opt, config=config)
         self.a, self.b = self._field(n, dtype), self._field(n, dtype)
@@ -179,6 +226,16 @@ class Lbmpy:
         for _ in range(BATCH):
             self.kernel(src=self.a, dst=self.b)
             self.a, self.b = self.b, self.a
+
+
+def vector_target():
+    """lbmpy's widest vector target the host has: AVX-512 where the CPU has it (e.g. the
+    machine of the first figures), else AVX2 (e.g. this project's AMD EPYC Zen 3 VMs)."""
+    import llvmlite.binding as llvm
+    import pystencils as ps
+
+    features = llvm.get_host_cpu_features()
+    return ps.Target.X86_AVX512 if features.get("avx512f") else ps.Target.X86_AVX
 
 
 def mlups(runner, repeats: int) -> float:
@@ -205,21 +262,29 @@ def speed_table(args) -> None:
     bw = {}
     for th in args.threads:
         bw[th] = triad_bandwidth(th, args.repeats)
-    print(f"# LBM fluid step ({platform.node()}, {os.cpu_count()} cores, numba "
-          f"{numba.__version__}); load before: {load()}")
+    import llvmlite.binding as llvm
+
+    target = "" if args.no_lbmpy else f", lbmpy target {vector_target().name}"
+    print(f"# LBM fluid step ({platform.node()}, {os.cpu_count()} cores, "
+          f"{llvm.get_host_cpu_name()}, numba {numba.__version__}{target}); "
+          f"load before: {load()}")
     print("| threads | triad GB/s | roofline f64 / f32 MLUPS |")
     print("|---|---|---|")
     for th in args.threads:
         print(f"| {th} | {bw[th]:.1f} | {bw[th] * 1e3 / BYTES_PER_UPDATE['float64']:.1f} / "
               f"{bw[th] * 1e3 / BYTES_PER_UPDATE['float32']:.1f} |")
     print()
-    print("| grid | precision | threads | ours MLUPS | % roofline | lbmpy MLUPS | ours / lbmpy |")
-    print("|---|---|---|---|---|---|---|")
+    print("| grid | precision | threads | ours MLUPS | % roofline | without prefetch | "
+          "copy floor | lbmpy MLUPS | ours / lbmpy |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
-        for dtype in ("float64", "float32"):
+        for dtype in args.precisions:
             for th in args.threads:
                 numba.set_num_threads(th)
-                runners = {"ours": Ours(n, dtype)}
+                runners = {"ours": Ours(n, dtype),
+                           "plain": Ours(n, dtype, kernel=stream.fused_step)}
+                if CopyFloor.fits(n, dtype):
+                    runners["floor"] = CopyFloor(n, dtype)
                 if not args.no_lbmpy:
                     runners["lbmpy"] = Lbmpy(n, dtype, th, streaming=False)
                     runners["lbmpy_nt"] = Lbmpy(n, dtype, th, streaming=True)
@@ -231,8 +296,10 @@ def speed_table(args) -> None:
                     best_peer = max(m["lbmpy"], m["lbmpy_nt"])
                     peer = f"{best_peer:.1f} ({m['lbmpy']:.1f} / {m['lbmpy_nt']:.1f} NT)"
                     ratio = f"{m['ours'] / best_peer:.2f}"
+                floor = f"{m['floor']:.1f}" if "floor" in m else "—"
                 print(f"| {n}^3 | {dtype} | {th} | {m['ours']:.1f} | "
-                      f"{100 * m['ours'] / roof:.0f} % | {peer} | {ratio} |", flush=True)
+                      f"{100 * m['ours'] / roof:.0f} % | {m['plain']:.1f} | {floor} | "
+                      f"{peer} | {ratio} |", flush=True)
                 del runners
     print(f"\nload after: {load()}")
 
@@ -254,8 +321,9 @@ def cost_table(args) -> None:
                                    [WallCoupling(st, drive)], Limits(check_every=10 ** 9))
             self.cells = n ** 3        # fluid cells, as the bare step's
 
-        def batch(self):
-            self.stepper.advance(self.stepper.state.step + BATCH)
+        def batch(self):      # the steps without the fluid checks (a run checks every
+            for _ in range(BATCH):    # numerics.check_every = 100 steps)
+                self.stepper.step()
 
     print(f"\n# cost of the drive, the walls and MRT ({n}^3 fluid cells, float64); "
           f"load before: {load()}")
@@ -274,6 +342,75 @@ def cost_table(args) -> None:
               f"+{100 * (m['force'] / m['walls'] - 1):.1f} % | "
               f"+{100 * (m['bare'] / m['mrt'] - 1):.1f} % |", flush=True)
         del runners
+    print(f"\nload after: {load()}")
+
+
+@njit(parallel=True, fastmath=stream.FLAGS, error_model="numpy")
+def _collide_in_cache(planes, grid, par, fx, fy, fz):
+    """The collision of every node of the grid, each x plane's rows collided in one row
+    buffer filled once from the planes (so the populations never leave the cache): the
+    arithmetic of a step without its memory traffic. The forces are run-time values, so the
+    Guo terms are computed."""
+    for x in numba.prange(grid.nx):
+        rb = np.empty(19 * RB, dtype=planes.dtype)
+        for i in range(19 * RB):
+            rb[i] = planes[i]
+        for y in range(grid.ny):
+            row = (x * grid.ny + y) * grid.nz
+            for k in range(grid.nz):
+                collision.collide(rb, k, row + k, fx, fy, fz, par)
+        planes[x] = rb[x]        # keeps the work
+
+
+class InCache(Ours):
+    def batch(self) -> None:
+        st = self.state
+        for _ in range(BATCH):
+            _collide_in_cache(st.current, st.grid, self.par, 0.0, 1e-6, 0.0)
+
+
+def phases_table(args) -> None:
+    from swimhpc.lbm.boundary import WallCoupling
+    from swimhpc.lbm.forcing import Drive
+    from swimhpc.lbm.walls import LinkList
+
+    n = max(args.sizes)
+    force = (0.0, 1e-6, 0.0)
+    mrt = collision.mrt_parameters(0.8, RATES)
+    print(f"\n# phases ({n}^3, float64, forced); load before: {load()}")
+    print("| threads | step BGK | collision alone BGK | step MRT | collision alone MRT | "
+          "copy floor |")
+    print("|---|---|---|---|---|---|")
+    for th in args.threads:
+        numba.set_num_threads(th)
+        runners = {"step": Ours(n, "float64", force=force),
+                   "alone": InCache(n, "float64"),
+                   "step_mrt": Ours(n, "float64", par=mrt, force=force),
+                   "alone_mrt": InCache(n, "float64", par=mrt),
+                   "floor": CopyFloor(n, "float64")}
+        m = best_alternating(runners, args.repeats)
+        print(f"| {th} | {m['step']:.1f} | {m['alone']:.1f} | {m['step_mrt']:.1f} | "
+              f"{m['alone_mrt']:.1f} | {m['floor']:.1f} |", flush=True)
+        del runners
+    st = raw_state((n + 2, n, n + 2), "float64", wall_axes=(0, 2))
+    set_equilibrium(st, 1.0, (0.0, 0.01, 0.0))
+    walls = WallCoupling(st, Drive(0.01, 2 * np.pi / 2000, 0.8, body_force=True))
+    links = walls.links
+    by_node = np.lexsort((links.q, links.fluid))
+    orders = {"population, then node (the code's)": links,
+              "node, then population": LinkList(*(np.ascontiguousarray(a[by_node])
+                                                  for a in links))}
+    print(f"\n# walls' boundary pre-pass ({n}^3 box, {links.fluid.size} links, serial)")
+    print("| link order | ms per step |")
+    print("|---|---|")
+    for name, ll in orders.items():
+        def prepass(ll=ll):
+            walls.links = ll
+            walls.before_step(st, 1)
+        prepass()
+        best = min(_timed(prepass) for _ in range(args.repeats))
+        print(f"| {name} | {1e3 * best:.2f} |")
+    walls.links = links
     print(f"\nload after: {load()}")
 
 
@@ -354,8 +491,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[64, 128])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--precisions", nargs="+", default=["float64", "float32"],
+                    choices=["float64", "float32"])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-lbmpy", action="store_true")
+    ap.add_argument("--phases", action="store_true")
     ap.add_argument("--scan-padding", action="store_true")
     ap.add_argument("--costs", action="store_true")
     ap.add_argument("--collision-forms", action="store_true")
@@ -366,6 +506,8 @@ def main() -> None:
         speed_table(args)
     if args.costs:
         cost_table(args)
+    if args.phases:
+        phases_table(args)
     if args.scan_padding:
         padding_table(args)
     if args.collision_forms:

@@ -149,7 +149,7 @@ def _moments_pair(rb, k, p, acc):
 def node_moments(buf, stride, k):
     """(sum_q h_q, sum_q c_q h_q) = (drho, jx, jy, jz) of one node whose 19 populations lie
     at buf[q * stride + k] (a row buffer: stride RB; the planes: stride pitch), summed in
-    float64. A loop over q, for the diagnostics and the variable-density redo; the fused
+    float64. A loop over q, for the diagnostics (stream.plane_stats, velocity_field); the fused
     step's collisions use the unrolled pairs of :func:`velocity`. A non-finite population
     makes drho non-finite."""
     drho = 0.0
@@ -175,8 +175,9 @@ def node_force(fx0, fy0, fz0, field, idx):
 
 
 @njit(inline="always")
-def velocity(rb, k, fx, fy, fz):
-    """(rho, drho, ux, uy, uz) of the node k of a row buffer; drho = rho - 1 = sum h."""
+def moment_sums(rb, k):
+    """(sum_q h_q, sum_q c_q h_q) = (drho, jx, jy, jz) of the node k of a row buffer, over
+    the unrolled pairs, summed in float64."""
     acc = (np.float64(rb[k]), 0.0, 0.0, 0.0)
     acc = _moments_pair(rb, k, 0, acc)
     acc = _moments_pair(rb, k, 1, acc)
@@ -186,8 +187,13 @@ def velocity(rb, k, fx, fy, fz):
     acc = _moments_pair(rb, k, 5, acc)
     acc = _moments_pair(rb, k, 6, acc)
     acc = _moments_pair(rb, k, 7, acc)
-    acc = _moments_pair(rb, k, 8, acc)
-    drho, jx, jy, jz = acc
+    return _moments_pair(rb, k, 8, acc)
+
+
+@njit(inline="always")
+def velocity(rb, k, fx, fy, fz):
+    """(rho, drho, ux, uy, uz) of the node k of a row buffer; drho = rho - 1 = sum h."""
+    drho, jx, jy, jz = moment_sums(rb, k)
     rho = 1.0 + drho
     inv = 1.0 / rho
     return rho, drho, (jx + 0.5 * fx) * inv, (jy + 0.5 * fy) * inv, (jz + 0.5 * fz) * inv
@@ -221,9 +227,17 @@ def rest_terms(rho, drho, ux, uy, uz, usq, fx, fy, fz):
 def bgk_pair(rb, k, p, rho, drho, ux, uy, uz, usq, fx, fy, fz, omega):
     """BGK update of the pair p. Returns the pair's non-equilibrium parts
     (g_q + g_o, g_q - g_o) (for MRT)."""
+    eq_e, eq_o, s_e, s_o = pair_terms(PAIRS[p], rho, drho, ux, uy, uz, usq, fx, fy, fz)
+    return relax_pair(rb, k, p, eq_e, eq_o, s_e, s_o, omega)
+
+
+@njit(inline="always")
+def relax_pair(rb, k, p, eq_e, eq_o, s_e, s_o, omega):
+    """f* = f - omega g + S for the pair p, g = f - f^eq + S/2, from the even and odd parts
+    of the shifted equilibrium and of the source (the values of PAIRS[p] are even + odd, of
+    its opposite even - odd). Returns (g_q + g_o, g_q - g_o)."""
     q = PAIRS[p]
     o = PAIR_OPP[p]
-    eq_e, eq_o, s_e, s_o = pair_terms(q, rho, drho, ux, uy, uz, usq, fx, fy, fz)
     hq = np.float64(rb[q * RB + k])
     ho = np.float64(rb[o * RB + k])
     gq = hq - (eq_e + eq_o) + 0.5 * (s_e + s_o)
@@ -262,7 +276,7 @@ def bgk(rb, k, idx, fx, fy, fz, par):
 
 
 @njit(inline="always")
-def _project(d, q, ge, gd):
+def project_pair(d, q, ge, gd):
     """Add the pair's parts to the free moments d_k = M_k . g: an even moment (FREE_EVEN)
     sees g_q + g_o, an odd one g_q - g_o."""
     return (d[0] + MF[0, q] * ge, d[1] + MF[1, q] * ge, d[2] + MF[2, q] * gd,
@@ -272,9 +286,17 @@ def _project(d, q, ge, gd):
 
 
 @njit(inline="always")
+def rest_moments(g0):
+    """The free moments d_k of the rest population's non-equilibrium part g_0 (the start
+    of the sums that :func:`project_pair` completes)."""
+    return (MF[0, 0] * g0, MF[1, 0] * g0, 0.0, 0.0, 0.0, MF[5, 0] * g0, MF[6, 0] * g0,
+            0.0, 0.0, 0.0)
+
+
+@njit(inline="always")
 def _mrt_pair(rb, k, p, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d):
     ge, gd = bgk_pair(rb, k, p, rho, drho, ux, uy, uz, usq, fx, fy, fz, om)
-    return _project(d, PAIRS[p], ge, gd)
+    return project_pair(d, PAIRS[p], ge, gd)
 
 
 @njit(inline="always")
@@ -289,25 +311,9 @@ def _correct_pair(rb, k, p, a):
 
 
 @njit(inline="always")
-def mrt(rb, k, idx, fx, fy, fz, par):
-    """BGK's update, then minus sum_k (s_k - omega) d_k M_k / |M_k|^2 over the free moments
-    (d_k = M_k . g, g the non-equilibrium part with the half force)."""
-    rho, drho, ux, uy, uz = velocity(rb, k, fx, fy, fz)
-    usq = 1.5 * (ux * ux + uy * uy + uz * uz)
-    om = par.omega
-    g0 = bgk_rest(rb, k, rho, drho, ux, uy, uz, usq, fx, fy, fz, om)
-    d = (MF[0, 0] * g0, MF[1, 0] * g0, 0.0, 0.0, 0.0, MF[5, 0] * g0, MF[6, 0] * g0,
-         0.0, 0.0, 0.0)
-    d = _mrt_pair(rb, k, 0, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 1, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 2, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 3, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 4, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 5, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 6, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 7, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    d = _mrt_pair(rb, k, 8, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
-    c = par.coef
+def relax_free(rb, k, d, c):
+    """The MRT correction of a BGK update: h_q -= sum_k c_k d_k M_kq over the free moments
+    (c_k = (s_k - omega) / |M_k|^2, :class:`MRT`.coef; d_k = M_k . g)."""
     a = (c[0] * d[0], c[1] * d[1], c[2] * d[2], c[3] * d[3], c[4] * d[4], c[5] * d[5],
          c[6] * d[6], c[7] * d[7], c[8] * d[8], c[9] * d[9])
     rb[k] -= a[0] * MF[0, 0] + a[1] * MF[1, 0] + a[5] * MF[5, 0] + a[6] * MF[6, 0]
@@ -320,6 +326,26 @@ def mrt(rb, k, idx, fx, fy, fz, par):
     _correct_pair(rb, k, 6, a)
     _correct_pair(rb, k, 7, a)
     _correct_pair(rb, k, 8, a)
+
+
+@njit(inline="always")
+def mrt(rb, k, idx, fx, fy, fz, par):
+    """BGK's update, then minus sum_k (s_k - omega) d_k M_k / |M_k|^2 over the free moments
+    (d_k = M_k . g, g the non-equilibrium part with the half force)."""
+    rho, drho, ux, uy, uz = velocity(rb, k, fx, fy, fz)
+    usq = 1.5 * (ux * ux + uy * uy + uz * uz)
+    om = par.omega
+    d = rest_moments(bgk_rest(rb, k, rho, drho, ux, uy, uz, usq, fx, fy, fz, om))
+    d = _mrt_pair(rb, k, 0, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 1, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 2, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 3, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 4, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 5, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 6, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 7, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    d = _mrt_pair(rb, k, 8, rho, drho, ux, uy, uz, usq, fx, fy, fz, om, d)
+    relax_free(rb, k, d, par.coef)
     return rho, ux, uy, uz
 
 

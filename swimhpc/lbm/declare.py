@@ -299,4 +299,8 @@ LBM = register(SolverSpec(
     summary=summary,
     implemented=("none", "capsule") + sphere_spec.SPHERE_SHAPES,
     checkpoint=True,  # swimhpc.lbm.run.run: at period boundaries, bit-identical
+    # 2 (2026-12-24): the capsules' variable-density collision in the pair form of the
+    # fluid's MRT, collided in groups (swimhpc.lbm.variable_density): the same equations,
+    # summed in another order (last bits). Results of an older version are stale
+    version="2",
 ))

@@ -254,19 +254,27 @@ class Stepper:
     def advance(self, until: int) -> None:
         """Take steps until ``state.step == until``; check every ``check_every`` steps and
         at the last one."""
-        st, grid = self.state, self.state.grid
+        st = self.state
         every = self.limits.check_every
         while st.step < until:
-            n = st.step + 1
-            for c in self.couplings:
-                c.before_step(st, n)
-            self._step(st.current, st.following, grid, self.par, self._kernel_force(n),
-                       self._field, self._macro)
-            st.step = n
-            for c in self.couplings:
-                c.after_step(st, n)
+            n = self.step()
             if n % every == 0 or n == until:
                 self.check(n)
+
+    def step(self) -> int:
+        """One step n = state.step + 1 without the checks (the couplings before it, the
+        fused step, the couplings after it); returns n. :meth:`advance` is the way to run:
+        it checks."""
+        st = self.state
+        n = st.step + 1
+        for c in self.couplings:
+            c.before_step(st, n)
+        self._step(st.current, st.following, st.grid, self.par, self._kernel_force(n),
+                   self._field, self._macro)
+        st.step = n
+        for c in self.couplings:
+            c.after_step(st, n)
+        return n
 
     def stats(self, u_ref: float = 0.0) -> dict[str, float]:
         """Fluid statistics of the current populations (fluid nodes only)."""

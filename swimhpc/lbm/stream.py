@@ -12,7 +12,10 @@ How it is fast (docs/lbm.md, "Layout"; measured by benchmarks/lbm_speed.py): the
 layout of :mod:`swimhpc.lbm.layout`; per (x, y) row a small row buffer in L1 (a constant
 pitch, so LLVM can prove the 19 rows disjoint and vectorise the collision over z); the row
 written out with non-temporal (streaming) stores of whole cache lines, which skip the
-write-allocate read; ``prange`` over x, the outermost index.
+write-allocate read; while a row collides, software prefetches of the next row's source lines,
+one line of each of the 19 populations per group of GROUP nodes, so that memory works while
+the core computes (without them the pull waits on memory after every row's collision:
+1.6x slower on an AMD EPYC Zen 3, measured); ``prange`` over x, the outermost index.
 
 Arguments (lattice units):
 
@@ -40,6 +43,7 @@ from typing import NamedTuple
 import numpy as np
 from llvmlite import ir
 from numba import prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from swimhpc.compiled import njit
@@ -64,6 +68,13 @@ class Grid(NamedTuple):
     z1: int
 
 
+def _element_pointer(context, builder, arrtype, arr, index):
+    """LLVM pointer to arr[index] of a 1-D array value (no wrap-around, no bounds check):
+    the address every intrinsic below works on."""
+    ary = context.make_array(arrtype)(context, builder, arr)
+    return builder.gep(ary.data, [index])
+
+
 @intrinsic
 def _stream_line(typingctx, dst, di, src, si):
     """Store the 64 bytes src[si:] to dst[di:] with one non-temporal vector store (dst[di]
@@ -77,11 +88,12 @@ def _stream_line(typingctx, dst, di, src, si):
 
     def codegen(context, builder, signature, args):
         dval, dindex, sval, sindex = args
-        darr = context.make_array(signature.args[0])(context, builder, dval)
-        sarr = context.make_array(signature.args[2])(context, builder, sval)
-        vty = ir.VectorType(context.get_data_type(signature.args[0].dtype), lanes)
-        sptr = builder.bitcast(builder.gep(sarr.data, [sindex]), vty.as_pointer())
-        dptr = builder.bitcast(builder.gep(darr.data, [dindex]), vty.as_pointer())
+        dty, _, sty, _ = signature.args
+        vty = ir.VectorType(context.get_data_type(dty.dtype), lanes)
+        sptr = builder.bitcast(_element_pointer(context, builder, sty, sval, sindex),
+                               vty.as_pointer())
+        dptr = builder.bitcast(_element_pointer(context, builder, dty, dval, dindex),
+                               vty.as_pointer())
         value = builder.load(sptr, align=signature.args[2].dtype.bitwidth // 8)
         store = builder.store(value, dptr, align=64)
         store.set_metadata("nontemporal",
@@ -101,8 +113,7 @@ def _load(typingctx, arr, i):
 
     def codegen(context, builder, signature, args):
         a, index = args
-        ary = context.make_array(signature.args[0])(context, builder, a)
-        return builder.load(builder.gep(ary.data, [index]))
+        return builder.load(_element_pointer(context, builder, signature.args[0], a, index))
 
     return sig, codegen
 
@@ -116,12 +127,59 @@ def _store(typingctx, arr, i, value):
 
     def codegen(context, builder, signature, args):
         a, index, v = args
-        ary = context.make_array(signature.args[0])(context, builder, a)
         v = context.cast(builder, v, signature.args[2], signature.args[0].dtype)
-        builder.store(v, builder.gep(ary.data, [index]))
+        builder.store(v, _element_pointer(context, builder, signature.args[0], a, index))
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+def _stack_array(context, builder, arrtype, n, name):
+    """A 1-D array value of n elements of arrtype's dtype on the stack of the calling
+    thread's function (uninitialised, as np.empty; allocated once where the function
+    starts, as an LLVM alloca)."""
+    ty = context.get_data_type(arrtype.dtype)
+    ptr = cgutils.alloca_once(builder, ty, size=n, name=name)
+    ary = context.make_array(arrtype)(context, builder)
+    itemsize = context.get_abi_sizeof(ty)
+    intp = context.get_value_type(types.intp)
+    context.populate_array(ary, data=ptr, shape=[ir.Constant(intp, n)],
+                           strides=[ir.Constant(intp, itemsize)],
+                           itemsize=ir.Constant(intp, itemsize), meminfo=None)
+    return ary._getvalue()
+
+
+@intrinsic
+def _row_buffer(typingctx, like):
+    """A row buffer of 19 * RB elements of like's type on the stack (:func:`_stack_array`).
+    On the stack, LLVM knows it aliases no argument array, so a collision that reads other
+    arrays (MRT's coefficients, the force field) vectorises without run-time overlap checks:
+    over a group's few nodes those checks do not pay and LLVM left the whole collision
+    scalar (measured: forced MRT in groups 2x slower than in whole rows)."""
+    if not isinstance(like, types.Array):
+        return None
+    arrty = types.Array(like.dtype, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        return _stack_array(context, builder, signature.return_type, 19 * RB, "row_buffer")
+
+    return arrty(like), codegen
+
+
+@intrinsic(prefer_literal=True)
+def _stack_buffer(typingctx, n):
+    """n float64 on the stack (:func:`_stack_array`; n a compile-time constant, e.g. a
+    module-level int): small per-thread buffers beside a row buffer, such as a group's
+    macroscopic output (:data:`GROUP_OUT`)."""
+    if not isinstance(n, types.IntegerLiteral):
+        return None
+    arrty = types.Array(types.float64, 1, "C")
+    size = n.literal_value
+
+    def codegen(context, builder, signature, args):
+        return _stack_array(context, builder, signature.return_type, size, "stack_buffer")
+
+    return arrty(n), codegen
 
 
 @intrinsic
@@ -137,22 +195,81 @@ def _store_fence(typingctx):
     return sig, codegen
 
 
+@intrinsic
+def _prefetch(typingctx, arr, i):
+    """Prefetch the cache line of arr[i] into L2 (LLVM's llvm.prefetch: a read, locality 2,
+    data; an x86 prefetcht1). A hint: it never faults and changes no result."""
+    if not (isinstance(arr, types.Array) and isinstance(i, types.Integer)):
+        return None
+    sig = types.void(arr, i)
+
+    def codegen(context, builder, signature, args):
+        a, index = args
+        i8p = ir.IntType(8).as_pointer()
+        ptr = builder.bitcast(_element_pointer(context, builder, signature.args[0], a, index),
+                              i8p)
+        i32 = ir.IntType(32)
+        fn = builder.module.globals.get("llvm.prefetch.p0i8")
+        if fn is None:
+            fn = ir.Function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+                             name="llvm.prefetch.p0i8")
+        builder.call(fn, [ptr, ir.Constant(i32, 0), ir.Constant(i32, 2), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+#: nodes per prefetch group of the grouped kernel (a compile-time trip count, so that the
+#: collision loop inside a group vectorises; one cache line of float64)
+GROUP = 8
+#: first row-buffer slot of the tail group (after the CHUNK slots of a row; RB - TAIL >= GROUP)
+TAIL = CHUNK
+assert RB - TAIL >= GROUP
+#: float64 of a group's macroscopic output: the densities in [0, GROUP), then the velocities
+#: (x, y, z interleaved). The collision writes them to a stack buffer and the group is copied
+#: out after it: stored straight into the output arrays, which may overlap the arrays the
+#: collision reads, they kept the collision scalar (2x slower)
+GROUP_OUT = 4 * GROUP
+
+
+@njit(inline="always")
+def _source_row(grid, q, x, y):
+    """Index of src[q, x - cx, y - cy, 0] (periodic in x and y): where population q of the
+    row (x, y) streams from."""
+    nx, ny = grid.nx, grid.ny
+    xs = x - CX[q]
+    if xs < 0:
+        xs += nx
+    elif xs >= nx:
+        xs -= nx
+    ys = y - CY[q]
+    if ys < 0:
+        ys += ny
+    elif ys >= ny:
+        ys -= ny
+    return q * grid.pitch + (xs * ny + ys) * grid.nz
+
+
+@njit(inline="always")
+def _next_rows(bases, grid, x, y):
+    """bases[q] = the source rows of the row after (x, y) in the kernel's order (y + 1, or
+    the first row of the next plane), for the prefetches."""
+    y += 1
+    if y == grid.ny:
+        y = 0
+        x += 1
+        if x == grid.nx:
+            x = 0
+    for q in range(19):
+        bases[q] = _source_row(grid, q, x, y)
+
+
 @njit(inline="always")
 def _pull_row(src, rb, grid, x, y, za, zb):
     """rb[q, z - za] = src[q, x - cx, y - cy, z - cz] for z in [za, zb), periodic."""
-    nx, ny, nz = grid.nx, grid.ny, grid.nz
+    nz = grid.nz
     for q in range(19):
-        xs = x - CX[q]
-        if xs < 0:
-            xs += nx
-        elif xs >= nx:
-            xs -= nx
-        ys = y - CY[q]
-        if ys < 0:
-            ys += ny
-        elif ys >= ny:
-            ys -= ny
-        base = q * grid.pitch + (xs * ny + ys) * nz
+        base = _source_row(grid, q, x, y)
         cz = CZ[q]
         out = q * RB - za
         lo = za
@@ -191,26 +308,91 @@ def _push_row(dst, rb, start, n, pitch):
 
 
 @njit(inline="always", fastmath=FLAGS, error_model="numpy")
+def _node(rb, k, idx, par, fx0, fy0, fz0, field):
+    """Collide the node in rb's slot k (flat index idx) under the drive (fx0, fy0, fz0) plus
+    the force field (where not None); (rho, ux, uy, uz) of the node."""
+    fx = fx0
+    fy = fy0
+    fz = fz0
+    if field is not None:
+        fx += _load(field, 3 * idx)
+        fy += _load(field, 3 * idx + 1)
+        fz += _load(field, 3 * idx + 2)
+    return collide(rb, k, idx, fx, fy, fz, par)
+
+
+@njit(inline="always")
+def _put(rho_out, u_out, i, rho, ux, uy, uz):
+    """rho_out[i] = rho, u_out[3i:3i+3] = (ux, uy, uz)."""
+    _store(rho_out, i, rho)
+    _store(u_out, 3 * i, ux)
+    _store(u_out, 3 * i + 1, uy)
+    _store(u_out, 3 * i + 2, uz)
+
+
+@njit(inline="always", fastmath=FLAGS, error_model="numpy")
 def _chunk(src, dst, rb, grid, par, fx0, fy0, fz0, field, macro, x, y, za, zb):
     """Pull, collide and push the nodes za <= z < zb of the row (x, y)."""
     row = (x * grid.ny + y) * grid.nz
     _pull_row(src, rb, grid, x, y, za, zb)
     for k in range(zb - za):    # k from 0: the compiler sees rb's index >= 0
         idx = row + za + k
-        fx = fx0
-        fy = fy0
-        fz = fz0
-        if field is not None:
-            fx += _load(field, 3 * idx)
-            fy += _load(field, 3 * idx + 1)
-            fz += _load(field, 3 * idx + 2)
-        rho, ux, uy, uz = collide(rb, k, idx, fx, fy, fz, par)
+        rho, ux, uy, uz = _node(rb, k, idx, par, fx0, fy0, fz0, field)
         if macro is not None:
-            _store(macro[0], idx, rho)
-            _store(macro[1], 3 * idx, ux)
-            _store(macro[1], 3 * idx + 1, uy)
-            _store(macro[1], 3 * idx + 2, uz)
+            _put(macro[0], macro[1], idx, rho, ux, uy, uz)
     _push_row(dst, rb, row + za, zb - za, grid.pitch)
+
+
+@njit(inline="always", fastmath=FLAGS, error_model="numpy")
+def _chunk_grouped(src, dst, rb, mb, bases, grid, par, fx0, fy0, fz0, field, macro, x, y,
+                   za, zb):
+    """The same as :func:`_chunk` for 1 <= zb - za <= CHUNK, the collision in groups of
+    GROUP nodes; after each group the prefetch of one line of each of the next row's 19
+    source rows (a cache line holds 64 bytes: a group's worth of float64 nodes, two of
+    float32). A row that is not a multiple of GROUP ends with a tail group: slot TAIL + j of
+    the row buffer gets a copy of node max(n - GROUP + j, 0), i.e. the row's last GROUP
+    nodes, or, for a row shorter than GROUP, node 0 repeated and then the whole row. So the
+    kernel holds one copy of the collision with a compile-time trip count: a node in two
+    slots is collided twice from the same inputs, to the same bits, and the tail's own nodes
+    are copied back before the push. A group's macroscopic output goes to the stack buffer
+    ``mb`` (:data:`GROUP_OUT`), then to ``macro``."""
+    n = zb - za
+    row = (x * grid.ny + y) * grid.nz
+    _pull_row(src, rb, grid, x, y, za, zb)
+    _next_rows(bases, grid, x, y)
+    whole = n // GROUP
+    tail = n - GROUP                    # node of the tail group's slot 0 (clamped at 0)
+    if whole * GROUP < n:
+        for q in range(19):
+            for j in range(GROUP):
+                _store(rb, q * RB + TAIL + j, _load(rb, q * RB + max(tail + j, 0)))
+    lanes = 64 // src.itemsize
+    for g in range(whole + (whole * GROUP < n)):
+        if g < whole:
+            k0 = g * GROUP               # slots k0 + j hold the nodes k0 + j
+            off = k0
+            ahead = k0 % lanes == 0
+        else:
+            k0 = TAIL                    # slots TAIL + j hold the nodes max(tail + j, 0)
+            off = tail
+            ahead = True
+        for j in range(GROUP):
+            rho, ux, uy, uz = _node(rb, k0 + j, row + za + max(off + j, 0), par, fx0, fy0,
+                                    fz0, field)
+            if macro is not None:
+                _put(mb, mb[GROUP:], j, rho, ux, uy, uz)
+        if macro is not None:
+            for j in range(GROUP):
+                _put(macro[0], macro[1], row + za + max(off + j, 0), _load(mb, j),
+                     _load(mb, GROUP + 3 * j), _load(mb, GROUP + 3 * j + 1),
+                     _load(mb, GROUP + 3 * j + 2))
+        if ahead:
+            for q in range(19):
+                _prefetch(src, bases[q] + za + max(off, 0))
+    for j in range(max(whole * GROUP - tail, 0), GROUP):
+        for q in range(19):
+            _store(rb, q * RB + tail + j, _load(rb, q * RB + TAIL + j))
+    _push_row(dst, rb, row + za, n, grid.pitch)
 
 
 @njit(inline="always")
@@ -228,9 +410,23 @@ def _plane(src, dst, grid, par, drive, field, macro, x):
     at most CHUNK nodes (the row buffer's capacity): no chunk loop, inside one the
     collision loop does not vectorise (measured: 2x slower)."""
     fx0, fy0, fz0 = _drive_force(drive)
-    rb = np.empty(19 * RB, dtype=src.dtype)
+    rb = _row_buffer(src)
     for y in range(grid.ny):
         _chunk(src, dst, rb, grid, par, fx0, fy0, fz0, field, macro, x, y, grid.z0, grid.z1)
+    _store_fence()
+
+
+@njit(inline="always", fastmath=FLAGS, error_model="numpy")
+def _plane_grouped(src, dst, grid, par, drive, field, macro, x):
+    """The fused step of the plane x for rows of at most CHUNK nodes, with the prefetches
+    of :func:`_chunk_grouped`."""
+    fx0, fy0, fz0 = _drive_force(drive)
+    rb = _row_buffer(src)
+    mb = _stack_buffer(GROUP_OUT)
+    bases = np.empty(19, dtype=np.int64)
+    for y in range(grid.ny):
+        _chunk_grouped(src, dst, rb, mb, bases, grid, par, fx0, fy0, fz0, field, macro, x, y,
+                       grid.z0, grid.z1)
     _store_fence()
 
 
@@ -238,7 +434,7 @@ def _plane(src, dst, grid, par, drive, field, macro, x):
 def _plane_long(src, dst, grid, par, drive, field, macro, x):
     """The same for rows longer than CHUNK nodes: each row in chunks of CHUNK."""
     fx0, fy0, fz0 = _drive_force(drive)
-    rb = np.empty(19 * RB, dtype=src.dtype)
+    rb = _row_buffer(src)
     for y in range(grid.ny):
         za = grid.z0
         while za < grid.z1:
@@ -248,15 +444,32 @@ def _plane_long(src, dst, grid, par, drive, field, macro, x):
     _store_fence()
 
 
-# Two kernels, each with one inlined copy of the collision (the copy is most of a kernel's
-# compile time: docs/lbm.md, "Compilation"): rows that fit the row buffer and longer rows.
-# :func:`step_kernel` picks one.
+# Three kernels, each with one inlined copy of the collision (the copy is most of a kernel's
+# compile time: docs/lbm.md, "Compilation"): rows of at most CHUNK nodes (prefetched groups),
+# longer rows (in chunks), and the plain kernel, the grouped one's reference (the same rows
+# without groups or prefetches; tests and benchmarks). :func:`step_kernel` picks one of the
+# first two; a run compiles only the one it uses.
+
+
+@njit(parallel=True, fastmath=FLAGS, error_model="numpy")
+def fused_step_grouped(src, dst, grid, par, drive, field, macro):
+    """One step, the x planes shared among the threads, the collision in groups of GROUP
+    nodes with the next row prefetched; rows of at most CHUNK nodes (longer ones refused).
+    The same arithmetic as :func:`fused_step`: bit-identical results."""
+    n = grid.z1 - grid.z0
+    if n > CHUNK:
+        raise ValueError("fused_step_grouped: rows longer than CHUNK nodes need "
+                         "fused_step_long")
+    for x in prange(grid.x0, grid.x1):
+        _plane_grouped(src, dst, grid, par, drive, field, macro, x)
 
 
 @njit(parallel=True, fastmath=FLAGS, error_model="numpy")
 def fused_step(src, dst, grid, par, drive, field, macro):
     """One step, the x planes shared among the threads (``prange``); rows of at most CHUNK
-    nodes (a longer row would overrun the row buffer: refused)."""
+    nodes (a longer row would overrun the row buffer: refused). Each row collided in one
+    loop, without prefetches: the reference of :func:`fused_step_grouped` (the same bits)
+    and the benchmarks' baseline; runs use :func:`step_kernel`."""
     if grid.z1 - grid.z0 > CHUNK:
         raise ValueError("fused_step: rows longer than CHUNK nodes need fused_step_long")
     for x in prange(grid.x0, grid.x1):
@@ -271,8 +484,10 @@ def fused_step_long(src, dst, grid, par, drive, field, macro):
 
 
 def step_kernel(grid):
-    """The fused-step kernel for the grid's row length."""
-    return fused_step if grid.z1 - grid.z0 <= CHUNK else fused_step_long
+    """The fused-step kernel for the grid's row length n = z1 - z0: grouped with prefetches
+    for n <= CHUNK, the long-row kernel for longer rows. (The plain kernel
+    :func:`fused_step` is the grouped one's reference: the same results, bit for bit.)"""
+    return fused_step_long if grid.z1 - grid.z0 > CHUNK else fused_step_grouped
 
 
 # ---------------------------------------------------------------------------------------

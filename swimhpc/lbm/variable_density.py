@@ -25,8 +25,10 @@ scheme, the fraction of the node's cell inside with ``model.density_field =
 "volume-fraction"``) and the uint8 ``interior`` flags (1 where phi > 0, 2 on their lattice
 neighbours, 0 elsewhere; :func:`mark_halo`): rho = rho_f (1 + contrast phi) with
 contrast = rho_capsule / rho_fluid - 1, and grad rho = (1/c_s^2) sum_q w_q c_q rho(x + c_q)
-(the isotropic central difference, periodic) where the flag is not 0. Far from the capsule
-(flag 0) the kernel reads one byte per node and nothing else. The body forces are
+(the isotropic central difference, periodic) where the flag is not 0 (rho_f at flag 0).
+The capsule runs the fluid's own fused step everywhere and then redoes the step at the
+flagged nodes only (:func:`collide_flagged`, the nodes listed by :func:`flagged_nodes`):
+far from the capsule the fluid's vectorised collision stands. The body forces are
 those of the fluid: the drive rho_f du0/dt on every node, inside too (the pressure gradient
 that shakes the liquid acts on the capsule's volume as m_f du0/dt), plus the force field.
 """
@@ -40,8 +42,10 @@ from numba import prange
 
 from swimhpc.compiled import njit
 from swimhpc.lbm import collision
-from swimhpc.lbm.collision import MF, RB, node_force, node_moments
-from swimhpc.lbm.lattice import CS2, CX, CY, CZ, C, W
+from swimhpc.lbm.collision import (RB, moment_sums, node_force, project_pair, relax_free,
+                                   relax_pair, rest_moments)
+from swimhpc.lbm.lattice import CS2, CX, CY, CZ, PAIRS, C, W
+from swimhpc.lbm.stream import FLAGS, GROUP, _row_buffer, _stack_buffer
 
 #: flags of the ``interior`` buffer: far (0), phi > 0 (1), a lattice neighbour of such a node
 #: (2), phi = 1 with every lattice neighbour at phi = 1 (3: rho_capsule, no gradient)
@@ -122,63 +126,76 @@ def density_and_gradient(mask, phi, idx, nx, ny, nz, contrast):
 
 
 @njit(inline="always")
-def vd_mrt(rb, k, idx, fx, fy, fz, par):
-    rho, gx, gy, gz = density_and_gradient(par.mask, par.phi, idx, par.nx, par.ny, par.nz,
-                                           par.contrast)
-    s0, jx, jy, jz = node_moments(rb, RB, k)
+def _vd_pair(rb, k, p, node):
+    """The BGK part of the update of the pair p = (q, OPP[q]); returns the pair's
+    non-equilibrium parts (g_q + g_o, g_q - g_o) for the MRT correction.
+
+    With e = (9/2)(c.u)^2 - (3/2) u^2 (even in c) and o = 3 c.u (odd), Gamma_q = w (1 + e
+    + o) and f_q^eq - w = w (drho0 + rho (e + o)); writing A = grad rho (Gamma - w) + 3 F
+    Gamma = A_e +- A_o (A_e = w (e grad rho + 3 (1 + e) F), A_o = w o (grad rho + 3 F)),
+    the source (c - u) . A splits into the even part c . A_o - u . A_e and the odd part
+    c . A_e - u . A_o: the values of q are even + odd, of OPP[q] even - odd. ``node``:
+    (rho, drho0, ux, uy, uz, usq, gx, gy, gz, u . grad rho, fx, fy, fz, u . F, omega)."""
+    rho, drho0, ux, uy, uz, usq, gx, gy, gz, ugr, fx, fy, fz, uf, omega = node
+    q = PAIRS[p]
+    w = W[q]
+    cx = CX[q]
+    cy = CY[q]
+    cz = CZ[q]
+    cu = cx * ux + cy * uy + cz * uz
+    cg = cx * gx + cy * gy + cz * gz
+    cf = cx * fx + cy * fy + cz * fz
+    e = 4.5 * cu * cu - usq
+    od = 3.0 * cu
+    eq_e = w * (drho0 + rho * e)
+    eq_o = w * rho * od
+    s_e = w * (od * (cg + 3.0 * cf) - e * ugr - 3.0 * (1.0 + e) * uf)
+    s_o = w * (e * cg + 3.0 * (1.0 + e) * cf - od * (ugr + 3.0 * uf))
+    return relax_pair(rb, k, p, eq_e, eq_o, s_e, s_o, omega)
+
+
+@njit(inline="always")
+def _vd_mrt_pair(rb, k, p, node, d):
+    ge, gd = _vd_pair(rb, k, p, node)
+    return project_pair(d, PAIRS[p], ge, gd)
+
+
+@njit(inline="always")
+def vd_update(rb, k, rho, gx, gy, gz, fx, fy, fz, om, coef):
+    """The variable-density MRT update of node k of a row buffer (the module docstring's
+    equations) with the density rho and its gradient given, in the pair form of
+    :func:`swimhpc.lbm.collision.mrt`: the BGK update pair by pair, then the correction of
+    the free moments (coef: :class:`VariableDensityMRT`.coef). The rest population has
+    e = -(3/2) u^2 and o = 0. Returns the velocity u = (sum c f + F/2) / rho."""
+    s0, jx, jy, jz = moment_sums(rb, k)
     inv = 1.0 / rho
     ux = (jx + 0.5 * fx) * inv
     uy = (jy + 0.5 * fy) * inv
     uz = (jz + 0.5 * fz) * inv
     ugr = ux * gx + uy * gy + uz * gz
+    uf = ux * fx + uy * fy + uz * fz
     drho0 = s0 + 0.5 * ugr                      # rho_0 - 1 (shifted populations)
     usq = 1.5 * (ux * ux + uy * uy + uz * uz)
-    omega = par.omega
-    d0 = d1 = d2 = d3 = d4 = d5 = d6 = d7 = d8 = d9 = 0.0
-    for q in range(19):
-        h = rb[q * RB + k]
-        cx = CX[q]
-        cy = CY[q]
-        cz = CZ[q]
-        cu = 3.0 * (cx * ux + cy * uy + cz * uz)
-        poly = cu + 0.5 * cu * cu - usq
-        gamma = W[q] * (1.0 + poly)
-        heq = W[q] * (drho0 + rho * poly)
-        # F_q = (c - u) . [grad rho (Gamma - w) + 3 F Gamma]
-        src = ((cx - ux) * (gx * (gamma - W[q]) + 3.0 * fx * gamma)
-               + (cy - uy) * (gy * (gamma - W[q]) + 3.0 * fy * gamma)
-               + (cz - uz) * (gz * (gamma - W[q]) + 3.0 * fz * gamma))
-        g = h - heq + 0.5 * src
-        rb[q * RB + k] = h - omega * g + src
-        d0 += MF[0, q] * g
-        d1 += MF[1, q] * g
-        d2 += MF[2, q] * g
-        d3 += MF[3, q] * g
-        d4 += MF[4, q] * g
-        d5 += MF[5, q] * g
-        d6 += MF[6, q] * g
-        d7 += MF[7, q] * g
-        d8 += MF[8, q] * g
-        d9 += MF[9, q] * g
-    a = par.coef
-    d0 *= a[0]
-    d1 *= a[1]
-    d2 *= a[2]
-    d3 *= a[3]
-    d4 *= a[4]
-    d5 *= a[5]
-    d6 *= a[6]
-    d7 *= a[7]
-    d8 *= a[8]
-    d9 *= a[9]
-    for q in range(19):
-        rb[q * RB + k] -= (d0 * MF[0, q] + d1 * MF[1, q] + d2 * MF[2, q] + d3 * MF[3, q]
-                           + d4 * MF[4, q] + d5 * MF[5, q] + d6 * MF[6, q] + d7 * MF[7, q]
-                           + d8 * MF[8, q] + d9 * MF[9, q])
-    return rho, ux, uy, uz
+    w0 = W[0]
+    s_r = w0 * (usq * ugr - 3.0 * (1.0 - usq) * uf)
+    h0 = rb[k]
+    g0 = h0 - w0 * (drho0 - rho * usq) + 0.5 * s_r
+    rb[k] = h0 - om * g0 + s_r
+    d = rest_moments(g0)
+    node = (rho, drho0, ux, uy, uz, usq, gx, gy, gz, ugr, fx, fy, fz, uf, om)
+    d = _vd_mrt_pair(rb, k, 0, node, d)
+    d = _vd_mrt_pair(rb, k, 1, node, d)
+    d = _vd_mrt_pair(rb, k, 2, node, d)
+    d = _vd_mrt_pair(rb, k, 3, node, d)
+    d = _vd_mrt_pair(rb, k, 4, node, d)
+    d = _vd_mrt_pair(rb, k, 5, node, d)
+    d = _vd_mrt_pair(rb, k, 6, node, d)
+    d = _vd_mrt_pair(rb, k, 7, node, d)
+    d = _vd_mrt_pair(rb, k, 8, node, d)
+    relax_free(rb, k, d, coef)
+    return ux, uy, uz
 
 
-collision.register(VariableDensityMRT, vd_mrt)
 
 
 def set_equilibrium(f: np.ndarray, phi: np.ndarray, contrast: float, u) -> None:
@@ -284,10 +301,13 @@ def flagged_nodes(mask, x0, x1, y0, y1, z0, z1, out):
     return n
 
 
-FLAGGED_BLOCK = 512   # flagged nodes per parallel work item (each owns its row buffer)
+FLAGGED_BLOCK = 512   # flagged nodes per parallel work item (each owns its buffers)
+#: a group's density, gradient and force (7 GROUP) and velocity (3 GROUP) on the stack
+_GROUP_IN = 7 * GROUP
+_GROUP_U = 3 * GROUP
 
 
-@njit(parallel=True)
+@njit(parallel=True, fastmath=FLAGS, error_model="numpy")
 def collide_flagged(src, dst, pitch, shape, nodes, n, par, drive, field, macro):
     """Redo step n at the flagged nodes with the variable-density collision: pull their
     populations from ``src`` (the post-collision planes of step n - 1), collide with ``par``
@@ -295,24 +315,55 @@ def collide_flagged(src, dst, pitch, shape, nodes, n, par, drive, field, macro):
     fused step wrote into ``dst`` and into the macroscopic output ``macro`` = (rho, u) (flat
     views). Far from the capsule the fluid's own (vectorised) collision stands; the flagged
     nodes are a box around the capsule. Parallel over blocks of FLAGGED_BLOCK nodes, each
-    with its own row buffer (the nodes are distinct, so no two threads write one place)."""
+    with its own stack buffers (the nodes are distinct, so no two threads write one place).
+
+    In groups of GROUP nodes, as the fluid's grouped kernel (:mod:`swimhpc.lbm.stream`):
+    the gathers (populations, density and gradient, force) node by node into stack buffers,
+    then the collision of the group in one loop of a compile-time trip count, which LLVM
+    vectorises, then the scatter. A block's last group, if short, repeats the block's last
+    node (collided twice from the same inputs to the same values; written once)."""
     nx, ny, nz = shape
     fx0, fy0, fz0 = drive
     rho_out, u_out = macro
+    om = par.omega
+    coef = par.coef
     for b in prange((n + FLAGGED_BLOCK - 1) // FLAGGED_BLOCK):
-        rb = np.empty(19 * RB)
-        for i in range(b * FLAGGED_BLOCK, min(n, (b + 1) * FLAGGED_BLOCK)):
-            idx = nodes[i]
-            z = idx % nz
-            y = (idx // nz) % ny
-            x = idx // (ny * nz)
-            for q in range(19):
-                rb[q * RB] = src[q * pitch + _neighbour(x, y, z, -CX[q], -CY[q], -CZ[q], nx, ny, nz)]
-            fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
-            rho, ux, uy, uz = vd_mrt(rb, 0, idx, fx, fy, fz, par)
-            for q in range(19):
-                dst[q * pitch + idx] = rb[q * RB]
-            rho_out[idx] = rho
-            u_out[3 * idx] = ux
-            u_out[3 * idx + 1] = uy
-            u_out[3 * idx + 2] = uz
+        rb = _row_buffer(src)
+        gin = _stack_buffer(_GROUP_IN)
+        gu = _stack_buffer(_GROUP_U)
+        start = b * FLAGGED_BLOCK
+        end = min(n, start + FLAGGED_BLOCK)
+        for g0 in range(start, end, GROUP):
+            for j in range(GROUP):
+                idx = nodes[min(g0 + j, end - 1)]
+                z = idx % nz
+                y = (idx // nz) % ny
+                x = idx // (ny * nz)
+                for q in range(19):
+                    up = _neighbour(x, y, z, -CX[q], -CY[q], -CZ[q], nx, ny, nz)
+                    rb[q * RB + j] = src[q * pitch + up]
+                rho, gx, gy, gz = density_and_gradient(par.mask, par.phi, idx, nx, ny, nz,
+                                                       par.contrast)
+                fx, fy, fz = node_force(fx0, fy0, fz0, field, idx)
+                gin[j] = rho
+                gin[GROUP + j] = gx
+                gin[2 * GROUP + j] = gy
+                gin[3 * GROUP + j] = gz
+                gin[4 * GROUP + j] = fx
+                gin[5 * GROUP + j] = fy
+                gin[6 * GROUP + j] = fz
+            for j in range(GROUP):
+                ux, uy, uz = vd_update(rb, j, gin[j], gin[GROUP + j], gin[2 * GROUP + j],
+                                       gin[3 * GROUP + j], gin[4 * GROUP + j],
+                                       gin[5 * GROUP + j], gin[6 * GROUP + j], om, coef)
+                gu[j] = ux
+                gu[GROUP + j] = uy
+                gu[2 * GROUP + j] = uz
+            for j in range(min(GROUP, end - g0)):
+                idx = nodes[g0 + j]
+                for q in range(19):
+                    dst[q * pitch + idx] = rb[q * RB + j]
+                rho_out[idx] = gin[j]
+                u_out[3 * idx] = gu[j]
+                u_out[3 * idx + 1] = gu[GROUP + j]
+                u_out[3 * idx + 2] = gu[2 * GROUP + j]

@@ -58,7 +58,8 @@ def wall_mask(shape: tuple[int, int, int], axes: tuple[int, ...] = WALL_AXES) ->
 
 
 def links_from_mask(solid: np.ndarray) -> LinkList:
-    """All boundary links of a solid mask (periodic wrap), sorted by fluid node; body 0."""
+    """All boundary links of a solid mask (periodic wrap), in the order of :func:`_sorted`;
+    body 0."""
     shape = solid.shape
     fluid_nodes = solid == 0
     flat = np.arange(solid.size, dtype=np.int64).reshape(shape)
@@ -75,7 +76,12 @@ def links_from_mask(solid: np.ndarray) -> LinkList:
 
 
 def _sorted(fluid, solid, q, body) -> LinkList:
-    order = np.lexsort((q, fluid))
+    """The links sorted by population q, then fluid node: the boundary pre-pass then reads
+    and writes each population's plane in order (2x faster than in node order for the
+    walls of a 128^3 box, whose z walls otherwise touch a new cache line per link:
+    ``python benchmarks/lbm_speed.py --no-speed --phases``, benchmarks/RESULTS.md). Every link writes its own solid slot, so the order changes no
+    population, only the order in which the exchanged momenta are summed."""
+    order = np.lexsort((fluid, q))
     return LinkList(fluid[order], solid[order], q[order], body[order])
 
 

@@ -54,6 +54,7 @@ def test_large_deformation_at_high_amplitude():
         assert result.scalars["deformation_max"] > 0.05      # it did deform
 
 
+@pytest.mark.slow      # 118 s of the default suite (CI at 1e375b3): in CI's slow run
 def test_janus_alpha_0_05():
     """The softest Janus capsule of the paper's range, shaken: stable, and the soft half
     deforms more than the stiff one would alone."""

@@ -8,9 +8,12 @@ relative to the weights; the kernel computes in float64 and rounds once on store
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 
+from swimhpc.compiled import njit
 from swimhpc.lbm import collision, stream
 from swimhpc.lbm import layout as lay
 from swimhpc.lbm.boundary import bounce_back
@@ -80,6 +83,9 @@ KERNELS = [("bgk", "float64"), ("bgk", "float32"), ("mrt", "float64"),
 @pytest.mark.parametrize("operator, dtype", KERNELS)
 @pytest.mark.parametrize("shape", [(5, 4, 7), (4, 3, 19)])
 def test_fused_step_is_pull_streaming_then_collision(dtype, operator, shape):
+    """The stepper's kernel (stream.step_kernel: the grouped one) with a force field and
+    the macroscopic output against the reference: rows of 7 nodes (one tail group) and of
+    19 (two whole groups and a tail group)."""
     layout = lay.make_layout(shape, dtype)
     grid = stream.Grid(*shape, layout.pitch, 0, shape[0], 0, shape[2])
     f0 = _random_state(shape)
@@ -92,7 +98,9 @@ def test_fused_step_is_pull_streaming_then_collision(dtype, operator, shape):
     drive = (1e-3, -2e-3, 5e-4)
     par = collision.BGK(1 / tau) if operator == "bgk" else collision.mrt_parameters(tau, RATES)
     rho_out, u_out = np.zeros(layout.cells), np.zeros(3 * layout.cells)
-    stream.fused_step(src, dst, grid, par, drive, field.reshape(-1), (rho_out, u_out))
+    kernel = stream.step_kernel(grid)
+    assert kernel is stream.fused_step_grouped
+    kernel(src, dst, grid, par, drive, field.reshape(-1), (rho_out, u_out))
     want, rho, u = reference_step(f0, field + np.array(drive), tau,
                                   None if operator == "bgk" else RATES)
     got = lay.view(dst, layout).astype(float) + W.reshape(Q, 1, 1, 1)
@@ -120,9 +128,81 @@ def test_rows_longer_than_the_row_buffer_go_in_chunks():
     got = lay.view(dst, layout) + W.reshape(Q, 1, 1, 1)
     np.testing.assert_allclose(got, want, rtol=0, atol=TOL["float64"])
     np.testing.assert_allclose(rho_out.reshape(shape), rho, rtol=0, atol=1e-14)
-    with pytest.raises(ValueError, match="CHUNK"):
-        stream.fused_step(src, dst, grid, collision.BGK(1 / 0.8), drive, field.reshape(-1),
-                          (rho_out, u_out))
+    for kernel in (stream.fused_step, stream.fused_step_grouped):
+        with pytest.raises(ValueError, match="CHUNK"):
+            kernel(src, dst, grid, collision.BGK(1 / 0.8), drive, field.reshape(-1),
+                   (rho_out, u_out))
+
+
+@pytest.mark.parametrize("walls", [False, True])
+@pytest.mark.parametrize("nz", [16, 19, 8, 3, 1])
+def test_the_grouped_kernel_is_the_plain_one_bit_for_bit(walls, nz):
+    """The grouped kernel (collision in groups of GROUP nodes, prefetches between them, a
+    row that is not a multiple of GROUP ending in a tail group, the macroscopic output
+    through a stack buffer) does the plain kernel's arithmetic node for node: identical
+    bits in the populations, the density and the velocity, with a force field, periodic and
+    in a box with wall layers in x and z (rows z in [1, nz + 1), the wall layers untouched),
+    also for rows shorter than a group (one tail group, node 0 in several slots)."""
+    shape = (6, 5, nz + 2) if walls else (5, 4, nz)
+    layout = lay.make_layout(shape, "float64")
+    lo = 1 if walls else 0
+    grid = stream.Grid(*shape, layout.pitch, lo, shape[0] - lo, lo, shape[2] - lo)
+    assert stream.step_kernel(grid) is stream.fused_step_grouped
+    src = _planes(layout, "float64")
+    lay.view(src, layout)[...] = _random_state(shape, 8) - W.reshape(Q, 1, 1, 1)
+    field = 1e-3 * np.random.default_rng(9).standard_normal(3 * layout.cells)
+    out = []
+    for kernel in (stream.fused_step, stream.fused_step_grouped):
+        dst = _planes(layout, "float64")
+        dst[...] = np.nan
+        macro = (np.full(layout.cells, np.nan), np.full(3 * layout.cells, np.nan))
+        kernel(src, dst, grid, collision.BGK(1 / 0.8), (1e-3, -2e-3, 5e-4), field, macro)
+        out.append((dst,) + macro)
+    for plain, grouped in zip(*out):
+        np.testing.assert_array_equal(plain, grouped)
+
+
+class ArrayBGK(NamedTuple):
+    """BGK with omega in an array: an operator whose parameters are an array beside the row
+    buffer (as MRT's coefficients), for the vectorisation test; cheap to compile."""
+
+    omega: np.ndarray
+
+
+@njit(inline="always")
+def _array_bgk(rb, k, idx, fx, fy, fz, par):
+    return collision.bgk(rb, k, idx, fx, fy, fz, collision.BGK(par.omega[0]))
+
+
+collision.register(ArrayBGK, _array_bgk)
+
+
+def test_the_grouped_kernel_prefetches_and_vectorises_its_collision():
+    """The compiled grouped kernel holds the prefetches and a vectorised collision (at least
+    one vector multiply of doubles per population) for a forced operator whose parameters
+    are an array (as MRT's), with a force field and the macroscopic output (the capsules'
+    step). These are the two things its speed rests on (benchmarks/lbm_speed.py), and
+    harmless-looking edits undo either silently: with the row buffer on the heap instead of
+    the stack, the group's macroscopic output stored straight into the output arrays, or the
+    group's trip count not a compile-time constant, the collision stays scalar (no vector
+    multiply). Compiled here without the disk cache: the LLVM IR of a cache-loaded kernel
+    is not kept."""
+    import re
+
+    import numba
+
+    kernel = numba.njit(parallel=True, fastmath=stream.FLAGS,
+                        error_model="numpy")(stream.fused_step_grouped.py_func)
+    shape = (2, 2, stream.GROUP)
+    layout = lay.make_layout(shape, "float64")
+    src, dst = _planes(layout, "float64"), _planes(layout, "float64")
+    grid = stream.Grid(*shape, layout.pitch, 0, 2, 0, stream.GROUP)
+    macro = (np.zeros(layout.cells), np.zeros(3 * layout.cells))
+    kernel(src, dst, grid, ArrayBGK(np.array([1.25])), (0.0, 1e-6, 0.0),
+           np.zeros(3 * layout.cells), macro)
+    ir = "\n".join(kernel.inspect_llvm().values())
+    assert "llvm.prefetch" in ir
+    assert len(re.findall(r"fmul [a-z ]*<\d+ x double>", ir)) >= Q
 
 
 @pytest.mark.parametrize("dtype", ["float64", pytest.param("float32", marks=pytest.mark.slow)])
@@ -134,27 +214,26 @@ def test_mrt_with_all_rates_one_over_tau_is_bgk_bit_for_bit(dtype):
     lay.view(src, layout)[...] = _random_state(shape, 2) - W.reshape(Q, 1, 1, 1)
     tau = 0.9
     a, b = _planes(layout, dtype), _planes(layout, dtype)
-    stream.fused_step(src, a, grid, collision.BGK(1 / tau), (0.0, 1e-3, 0.0), None, None)
-    stream.fused_step(src, b, grid, collision.mrt_parameters(tau, dict.fromkeys(RATES,
-                                                                                1 / tau)),
-                      (0.0, 1e-3, 0.0), None, None)
+    step = stream.step_kernel(grid)             # the stepper's kernel (rows of 9: grouped)
+    step(src, a, grid, collision.BGK(1 / tau), (0.0, 1e-3, 0.0), None, None)
+    step(src, b, grid, collision.mrt_parameters(tau, dict.fromkeys(RATES, 1 / tau)),
+         (0.0, 1e-3, 0.0), None, None)
     np.testing.assert_array_equal(a, b)
     c = _planes(layout, dtype)                  # and the free rates do change the result
-    stream.fused_step(src, c, grid, collision.mrt_parameters(tau, RATES), (0.0, 1e-3, 0.0),
-                      None, None)
+    step(src, c, grid, collision.mrt_parameters(tau, RATES), (0.0, 1e-3, 0.0), None, None)
     assert not np.array_equal(a, c)
 
 
 def test_guo_forcing_adds_exactly_F_to_the_momentum_and_no_mass():
-    shape = (4, 4, 4)
+    shape = (4, 4, 8)
     layout = lay.make_layout(shape, "float64")
-    grid = stream.Grid(*shape, layout.pitch, 0, 4, 0, 4)
+    grid = stream.Grid(*shape, layout.pitch, 0, 4, 0, 8)
     f0 = _random_state(shape, 4)
     src, dst = _planes(layout, "float64"), _planes(layout, "float64")
     lay.view(src, layout)[...] = f0 - W.reshape(Q, 1, 1, 1)
     F = np.array([1e-3, 3e-3, -2e-3])
     for par in (collision.BGK(1 / 0.7), collision.mrt_parameters(0.7, RATES)):
-        stream.fused_step(src, dst, grid, par, tuple(F), None, None)
+        stream.step_kernel(grid)(src, dst, grid, par, tuple(F), None, None)
         f1 = lay.view(dst, layout) + W.reshape(Q, 1, 1, 1)
         j0 = np.einsum("qa,qxyz->a", C.astype(float), f0)
         j1 = np.einsum("qa,qxyz->a", C.astype(float), f1)
@@ -169,7 +248,7 @@ def test_box_leaves_the_wall_layers_untouched():
     src, dst = _planes(layout, "float64"), _planes(layout, "float64")
     lay.view(src, layout)[...] = 0.01
     dst[...] = np.nan
-    stream.fused_step(src, dst, grid, collision.BGK(1.0), (0.0, 0.0, 0.0), None, None)
+    stream.step_kernel(grid)(src, dst, grid, collision.BGK(1.0), (0.0, 0.0, 0.0), None, None)
     f = lay.view(dst, layout)
     solid = wall_mask(shape).astype(bool)
     assert np.all(np.isnan(f[:, solid])) and np.all(np.isfinite(f[:, ~solid]))

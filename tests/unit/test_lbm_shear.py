@@ -29,7 +29,8 @@ def _velocity(state):
     return np.tensordot(C.astype(float), f, axes=([0], [0])) / rho
 
 
-@pytest.mark.parametrize("collision", ["bgk", "mrt"])
+@pytest.mark.parametrize("collision", ["bgk",   # mrt: 86-108 s of the default suite, CI's slow run
+                                       pytest.param("mrt", marks=pytest.mark.slow)])
 def test_linear_profile_is_exact(collision):
     """The linear shear profile between the sliding x walls, with the z walls moving at the
     local shear velocity, holds over 300 steps to 1e-5 of the wall speed: halfway

@@ -78,17 +78,38 @@ def _fields(shape, fractions=True):
     return mask, phi
 
 
+def _planes(layout, f=None):
+    """Shifted populations f - w in a fresh set of planes (zeros without f)."""
+    planes = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
+    if f is not None:
+        lay.view(planes, layout)[...] = f - W.reshape(Q, 1, 1, 1)
+    return planes
+
+
+def _redo(src, layout, par, drive, field, nodes=None, dst=None, macro=None):
+    """vd.collide_flagged at ``nodes`` (every node by default) from ``src`` into ``dst``
+    (fresh planes by default) and ``macro``; (dst, rho, u) with rho and u flat."""
+    shape = (layout.nx, layout.ny, layout.nz)
+    dst = _planes(layout) if dst is None else dst
+    if macro is None:
+        macro = (np.zeros(layout.cells), np.zeros(3 * layout.cells))
+    nodes = np.arange(layout.cells) if nodes is None else nodes
+    # a writeable field, as the capsule's: a read-only one is another signature, another
+    # compile of the kernel (2 min)
+    field = np.array(np.broadcast_to(field, shape + (3,))).reshape(-1)
+    vd.collide_flagged(src, dst, layout.pitch, shape, nodes, len(nodes), par, drive, field,
+                       macro)
+    return dst, macro[0], macro[1]
+
+
 @pytest.mark.parametrize("operator", ["bgk", "mrt"])
-def test_fused_step_with_the_variable_density_collision(operator):
-    """The fused kernel with VariableDensityMRT against the reference, to round-off (1e-14
-    of populations of order 1; the same formulas in another order)."""
+def test_variable_density_collision_against_the_reference(operator):
+    """The redo at every node (the streaming included) against the reference, to round-off
+    (1e-14 of populations of order 1; the same formulas in another order)."""
     shape = (7, 6, 9)
     layout = lay.make_layout(shape, "float64")
-    grid = stream.Grid(*shape, layout.pitch, 0, shape[0], 0, shape[2])
     f0 = _state(shape)
-    src = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-    dst = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-    lay.view(src, layout)[...] = f0 - W.reshape(Q, 1, 1, 1)
+    src = _planes(layout, f0)
     tau = 0.74
     base = collision.BGK(1 / tau) if operator == "bgk" else collision.mrt_parameters(tau,
                                                                                      RATES)
@@ -96,8 +117,7 @@ def test_fused_step_with_the_variable_density_collision(operator):
     par = vd.parameters(base, mask, phi, 1.0)
     field = 1e-3 * RNG.standard_normal(shape + (3,))
     drive = (0.0, 2e-3, 0.0)
-    rho_out, u_out = np.zeros(layout.cells), np.zeros(3 * layout.cells)
-    stream.fused_step(src, dst, grid, par, drive, field.reshape(-1), (rho_out, u_out))
+    dst, rho_out, u_out = _redo(src, layout, par, drive, field)
     want, rho, u, fs, grad = reference(f0, phi, 1.0, field + np.array(drive), tau,
                                        None if operator == "bgk" else RATES)
     got = lay.view(dst, layout) + W.reshape(Q, 1, 1, 1)
@@ -115,16 +135,13 @@ def test_moments_of_the_collision():
     source of the pressure equation; without contrast the mass is conserved to round-off."""
     shape = (6, 6, 6)
     layout = lay.make_layout(shape, "float64")
-    grid = stream.Grid(*shape, layout.pitch, 0, 6, 0, 6)
     f0 = _state(shape)
     mask, phi = _fields(shape)
     F = np.array([1e-3, -2e-3, 4e-4])
     for contrast in (0.0, 1.0):
-        src = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-        dst = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-        lay.view(src, layout)[...] = f0 - W.reshape(Q, 1, 1, 1)
+        src = _planes(layout, f0)
         par = vd.parameters(collision.mrt_parameters(0.74, RATES), mask, phi, contrast)
-        stream.fused_step(src, dst, grid, par, tuple(F), None, None)
+        dst, _, _ = _redo(src, layout, par, tuple(F), 0.0)
         _, rho, u, fs, grad = reference(f0, phi, contrast, np.broadcast_to(F, shape + (3,)),
                                         0.74, RATES)
         post = lay.view(dst, layout) + W.reshape(Q, 1, 1, 1)
@@ -141,14 +158,37 @@ def test_rest_stays_at_rest():
     the source vanishes with u and F."""
     shape = (8, 8, 8)
     layout = lay.make_layout(shape, "float64")
-    grid = stream.Grid(*shape, layout.pitch, 0, 8, 0, 8)
-    src = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-    dst = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
+    src, dst = _planes(layout), _planes(layout)
     par = vd.parameters(collision.mrt_parameters(0.74, RATES), *_fields(shape), 1.0)
     for _ in range(3):
-        stream.fused_step(src, dst, grid, par, None, None, None)
+        _redo(src, layout, par, (0.0, 0.0, 0.0), 0.0, dst=dst)
         src, dst = dst, src
     assert np.abs(src).max() == 0.0
+
+
+def test_groups_and_blocks_do_not_change_the_bits():
+    """The redo collides in groups of GROUP nodes within blocks of FLAGGED_BLOCK, the last
+    group of a block padded with its last node: every node alone (a group of one node
+    repeated), the nodes in reverse order and all at once (two blocks, the second ending in
+    a short group) give the same bits."""
+    shape = (7, 9, 9)                      # 567 nodes: blocks of 512 and 55 (6 groups + 7)
+    assert shape[0] * shape[1] * shape[2] % vd.FLAGGED_BLOCK % vd.GROUP != 0
+    layout = lay.make_layout(shape, "float64")
+    src = _planes(layout, _state(shape))
+    par = vd.parameters(collision.mrt_parameters(0.74, RATES), *_fields(shape), 1.0)
+    field = 1e-3 * RNG.standard_normal(shape + (3,))
+    drive = (0.0, 2e-3, 0.0)
+    dst, rho, u = _redo(src, layout, par, drive, field)
+    rev, rho_rev, u_rev = _redo(src, layout, par, drive, field,
+                                nodes=np.arange(layout.cells)[::-1].copy())
+    one = _planes(layout)
+    macro = (np.zeros(layout.cells), np.zeros(3 * layout.cells))
+    for i in range(layout.cells):
+        _redo(src, layout, par, drive, field, nodes=np.array([i]), dst=one, macro=macro)
+    for planes, r, v in ((rev, rho_rev, u_rev), (one, *macro)):
+        np.testing.assert_array_equal(lay.view(planes, layout), lay.view(dst, layout))
+        np.testing.assert_array_equal(r, rho)
+        np.testing.assert_array_equal(v, u)
 
 
 def test_mark_halo():
@@ -200,37 +240,36 @@ def test_parameters_need_a_contiguous_mask():
                       1.0)
 
 
-def test_redoing_the_flagged_nodes_equals_the_fused_variable_density_step():
+def test_redoing_the_flagged_nodes_overwrites_them_alone():
     """The capsule runs the fluid's own fused step everywhere and then redoes the flagged
     nodes with the variable-density collision (collide_flagged): at those nodes the result
-    is the fused kernel's with the variable-density operator, to round-off."""
+    is the variable-density step's bit for bit (populations, density, velocity), elsewhere
+    the fluid's stands."""
     shape = (7, 6, 9)
     layout = lay.make_layout(shape, "float64")
     grid = stream.Grid(*shape, layout.pitch, 0, shape[0], 0, shape[2])
-    src = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-    lay.view(src, layout)[...] = _state(shape) - W.reshape(Q, 1, 1, 1)
+    src = _planes(layout, _state(shape))
     mrt = collision.mrt_parameters(0.74, RATES)
     mask, phi = _fields(shape)
     par = vd.parameters(mrt, mask, phi, 1.0)
     field = 1e-3 * RNG.standard_normal(shape + (3,))
     drive = (0.0, 2e-3, 0.0)
-    want = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
-    macro_want = (np.zeros(layout.cells), np.zeros(3 * layout.cells))
-    stream.fused_step(src, want, grid, par, drive, field.reshape(-1), macro_want)
-    got = lay.planes(np.zeros(lay.buffer_length(layout)), layout)
+    want, rho_want, u_want = _redo(src, layout, par, drive, field)
+    got = _planes(layout)
     macro = (np.zeros(layout.cells), np.zeros(3 * layout.cells))
-    stream.fused_step(src, got, grid, mrt, drive, field.reshape(-1), macro)
+    stream.step_kernel(grid)(src, got, grid, mrt, drive, field.reshape(-1), macro)
+    fluid = lay.view(got, layout).reshape(Q, -1).copy()
     nodes = np.empty(mask.size, dtype=np.int64)
     n = vd.flagged_nodes(mask, 0, shape[0], 0, shape[1], 0, shape[2], nodes)
     assert n == (mask != vd.OUTSIDE).sum() > 0
-    vd.collide_flagged(src, got, layout.pitch, shape, nodes, n, par, drive,
-                       field.reshape(-1), macro)
+    _redo(src, layout, par, drive, field, nodes=nodes[:n], dst=got, macro=macro)
     flagged = (mask != vd.OUTSIDE).reshape(-1)
     g, w = lay.view(got, layout).reshape(Q, -1), lay.view(want, layout).reshape(Q, -1)
-    np.testing.assert_allclose(g[:, flagged], w[:, flagged], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(macro[1].reshape(-1, 3)[flagged],
-                               macro_want[1].reshape(-1, 3)[flagged], rtol=0, atol=1e-16)
-    np.testing.assert_array_equal(macro[0][flagged], macro_want[0][flagged])
+    np.testing.assert_array_equal(g[:, flagged], w[:, flagged])
+    np.testing.assert_array_equal(macro[1].reshape(-1, 3)[flagged],
+                                  u_want.reshape(-1, 3)[flagged])
+    np.testing.assert_array_equal(macro[0][flagged], rho_want[flagged])
+    np.testing.assert_array_equal(g[:, ~flagged], fluid[:, ~flagged])
     # elsewhere the fluid's MRT with Guo forcing stands: it takes the density from sum f
     # where the variable-density scheme takes rho_f, a difference of O((sum f - 1) u), here
     # ~0.03 x 0.04 (the random state's density deviation and velocity)
