@@ -46,9 +46,7 @@ for (( shard = index; shard < shards; shard += width )); do
     fi
     log "shard $shard/$shards on $SLURM_NTASKS ranks"
     ran=$((ran + 1))
-    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" \
-        --shard "$shard/$shards" --time-limit "$(time_left_s)" \
-        --walltime-left "$(walltime_left_s)" "${RUN_OPTS[@]}" || rc=$?
+    run_step --shard "$shard/$shards" || rc=$?
     if [ "$rc" -ne 0 ]; then break; fi
 done
 log "array job $index: $ran shard run(s); swimhpc run exited with status $rc (drained: $drained)"

@@ -70,8 +70,7 @@ warmup
 remaining=$(time_left_s)
 log "chain link $link: running on $SLURM_NTASKS ranks (time limit ${remaining} s)"
 rc=0
-run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" \
-    --time-limit "$remaining" --walltime-left "$(walltime_left_s)" "${RUN_OPTS[@]}" || rc=$?
+run_step || rc=$?
 log "chain link $link: swimhpc run exited with status $rc (drained: $drained)"
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi
 if campaign_complete; then

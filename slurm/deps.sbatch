@@ -31,9 +31,7 @@ if [ "$drained" -eq 1 ]; then
     log "drained before the $stage stage started: not starting it"
 else
     log "running the $stage stage of $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
-    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" \
-        --stage "$stage" --time-limit "$(time_left_s)" \
-        --walltime-left "$(walltime_left_s)" "${RUN_OPTS[@]}" || rc=$?
+    run_step --stage "$stage" || rc=$?
     log "swimhpc run exited with status $rc (drained: $drained)"
 fi
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi

@@ -34,9 +34,7 @@ if [ "$drained" -eq 1 ]; then
     log "drained before the run started: not starting it"
 else
     log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
-    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" \
-        --time-limit "$(time_left_s)" \
-        --walltime-left "$(walltime_left_s)" "${RUN_OPTS[@]}" || rc=$?
+    run_step || rc=$?
     log "swimhpc run exited with status $rc (drained: $drained)"
 fi
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi

@@ -2,7 +2,8 @@
 
 * ``plan [--json] CAMPAIGN``: stages, task count, cube schema, predicted cost; writes nothing.
 * ``run CAMPAIGN [--workers N] [--shard I/N] [--stage S] [--stop-after K] [--time-limit S]
-  [--task-timeout S] [--poison-limit K] [--checkpoint-every S] [--walltime-left S]``: local
+  [--task-timeout S] [--poison-limit K] [--checkpoint-every S] [--walltime-left S]
+  [--started-file PATH]``: local
   by default; under ``mpiexec -n N`` rank 0 is the master. SIGTERM/SIGUSR1 drain (tasks that
   can checkpoint save their state and stop) and exit 0.
 
@@ -20,6 +21,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
+from pathlib import Path
 
 
 def _spec(args: argparse.Namespace):
@@ -72,10 +76,14 @@ def _run(args: argparse.Namespace) -> int:
     # back in place of Python handlers, and a late signal would kill the exiting process.
     stop = StopFlag(args.time_limit).install()
     try:
+        from swimhpc.execution.faults import fault_for, inject_before
         from swimhpc.execution.mpi import comm_world
         from swimhpc.execution.session import parse_shard, parse_stage, run_campaign
 
+        inject_before(fault_for({"stage": "startup"}))  # test-only: a death in start-up
         comm = comm_world()
+        if args.started_file and (comm is None or comm.Get_rank() == 0):
+            _started(Path(args.started_file), comm)
         spec = _spec(args)  # every rank checks the file: bad input exits 2 everywhere
         shard = parse_shard(args.shard)
         stage = parse_stage(args.stage)
@@ -97,6 +105,18 @@ def _run(args: argparse.Namespace) -> int:
         from swimhpc.execution.control import ignore_stop_signals
 
         ignore_stop_signals()
+
+
+def _started(path: Path, comm) -> None:
+    """``run --started-file``: every rank is up (MPI_Init and a barrier, or no MPI), before
+    any task is handed out. The job templates launch a step again only when it failed
+    without this file (``slurm/_prologue.bash``, ``run_step``). A file that cannot be written
+    is reported and the run goes on (the step is then never launched again)."""
+    ranks = 1 if comm is None else comm.Get_size()
+    try:
+        path.write_text(f"started on {ranks} rank(s), pid {os.getpid()}\n")
+    except OSError as exc:
+        print(f"swimhpc run: could not write the start-up file {path}: {exc}", file=sys.stderr)
 
 
 def _status(args: argparse.Namespace) -> int:
@@ -189,6 +209,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--walltime-left", type=float, default=None, metavar="SECONDS",
                    help="the job ends in this many seconds: a task predicted to take longer "
                    "is started only if its solver can checkpoint (the Slurm templates set it)")
+    p.add_argument("--started-file", metavar="PATH", default=None,
+                   help="write PATH once every rank is up, before any task is handed out "
+                   "(the Slurm templates launch a step that died without it again)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _max_tasks(p)
     p.set_defaults(handler=_run)

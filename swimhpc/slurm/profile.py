@@ -17,7 +17,8 @@ Reference (all keys optional except where a default cannot exist; see ``docs/slu
                   time, mem, extra_sbatch = ["--exclusive", ...]
     [environment] modules = [...], activate = "<shell line>", swimhpc = "swimhpc",
                   numba_cache = "node-local" | "project" | "/absolute/path"
-    [launch]      launcher = "srun" | "mpiexec", srun_mpi = "pmi2", mpiexec = "mpiexec"
+    [launch]      launcher = "srun" | "mpiexec", srun_mpi = "pmi2", mpiexec = "mpiexec",
+                  start_retries = 1
     [array]       shards, max_array_size, throttle
     [chain]       max_resubmissions, signal_lead_s
     [merge]       time, cpus_per_task, mem, plot
@@ -56,7 +57,7 @@ TABLES: dict[str, tuple[str, ...]] = {
     "job": ("partition", "account", "qos", "constraint", "nodes", "ntasks_per_node",
             "cpus_per_task", "time", "mem", "extra_sbatch"),
     "environment": ("modules", "activate", "swimhpc", "numba_cache"),
-    "launch": ("launcher", "srun_mpi", "mpiexec"),
+    "launch": ("launcher", "srun_mpi", "mpiexec", "start_retries"),
     "array": ("shards", "max_array_size", "throttle"),
     "chain": ("max_resubmissions", "signal_lead_s"),
     "merge": ("time", "cpus_per_task", "mem", "plot"),
@@ -109,6 +110,7 @@ class SiteProfile:
     launcher: str = "srun"
     srun_mpi: str = "pmi2"
     mpiexec: tuple[str, ...] = ("mpiexec",)
+    start_retries: int = 1
     # [array]
     shards: int = 8
     max_array_size: int = 1001
@@ -285,6 +287,8 @@ def parse_profile(raw: Mapping[str, Any], source: str = "<profile>") -> SiteProf
                     src)
     values["srun_mpi"] = mpi
     values["mpiexec"] = r.words(launch, "launch", "mpiexec", ("mpiexec",))
+    values["start_retries"] = r.integer(launch, "launch", "start_retries", 1, minimum=0,
+                                        maximum=10)
 
     values["max_array_size"] = r.integer(array, "array", "max_array_size", 1001)
     values["shards"] = r.integer(array, "array", "shards", 8, maximum=100_000)

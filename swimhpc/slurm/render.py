@@ -140,6 +140,7 @@ def context(profile: SiteProfile, target: Target, kind: str) -> dict[str, str]:
         "time": profile.merge_time if merge else profile.time,
         "time_s": str(profile.time_s),
         "signal_lead_s": str(profile.signal_lead_s),
+        "start_retries": str(profile.start_retries),
         "sbatch_site": _site_sbatch(profile, merge),
         "project": shlex.quote(str(target.project)),
         "campaign": shlex.quote(str(target.campaign)),

@@ -11,6 +11,7 @@ needs jobs that outlive their walltime or an interruption.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -32,13 +33,43 @@ pytestmark = [pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
 
 @pytest.mark.parametrize("launcher", ["srun", "mpiexec"])
 def test_single_job(tmp_path, reference, launcher):
+    """The single job and its merge; its first launch dies in start-up (one rank exits before
+    MPI_Init, as through Slurm's pmi2 limit: docs/slurm.md) and the template launches it
+    again ([launch].start_retries = 1), which completes the campaign. Under srun the other
+    ranks end at once (--kill-on-bad-exit); Hydra's mpiexec leaves them waiting in MPI_Init,
+    so there the start-up watchdog ends them (SWIMHPC_MPI_INIT_TIMEOUT, 15 s here)."""
     campaign = copy_quickstart(tmp_path / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
-    jobs = submit(profile(tmp_path, launcher=f'"{launcher}"'), campaign, "single")
+    once = json.dumps([{"stage": "startup", "fault": f"exit-once:{tmp_path / 'died'}"}])
+    env = {"SWIMHPC_TEST_FAULTS": once}
+    if launcher == "mpiexec":
+        env["SWIMHPC_MPI_INIT_TIMEOUT"] = "15"
+    jobs = submit(profile(tmp_path, launcher=f'"{launcher}"'), campaign, "single", env=env)
     states = finish(jobs, campaign, outdir, reference, 300)
     assert states[jobs["single"]] == "COMPLETED"
     log = logs_of(outdir)
     assert "compiling the kernels" in log and "warmup " in log and "on 3 ranks" in log
+    assert log.count("launching it again (retry 1 of 1)") == 1, log
+    assert (tmp_path / "died").exists()
+
+
+def test_a_step_that_dies_at_every_start_up_fails_after_its_retries(tmp_path):
+    """A step that dies before every rank is up (a rank exits before MPI_Init, as a step that
+    hits Slurm's pmi2 limit does: docs/slurm.md "Known problems") is launched again
+    ([launch].start_retries = 1; test_single_job sees a second launch succeed); dying at every
+    start-up, the job fails after 2 launches, with nothing run and the merge job dropped."""
+    campaign = copy_quickstart(tmp_path / AWKWARD)
+    outdir = campaign.parent / "runs" / "quickstart"
+    always = json.dumps([{"stage": "startup", "fault": "exit"}])
+    jobs = submit(profile(tmp_path, start_retries="1"), campaign, "single",
+                  env={"SWIMHPC_TEST_FAULTS": always})
+    states = wait_jobs(list(jobs.values()), outdir, 200)
+    log = logs_of(outdir)
+    assert states[jobs["single"]] == "FAILED" and states[jobs["merge"]] != "COMPLETED", log
+    assert log.count("launching it again (retry 1 of 1)") == 1, log
+    assert "died in start-up (status 3) on each of its 2 launch(es)" in log, log
+    assert all(v["done"] == 0 for v in status(campaign)["stages"].values())  # nothing ran
+    assert not list((outdir / "slurm" / "logs").glob(".started-*"))
 
 
 def test_job_array_with_folded_shards(tmp_path, reference):
@@ -232,6 +263,7 @@ def test_a_dead_rank_ends_the_step_and_a_resubmission_loses_nothing(tmp_path, re
     log = logs_of(outdir)
     assert time.monotonic() - killed < 60, log  # the walltime is 5 minutes
     assert states[jobs["single"]] == "FAILED" and states[jobs["merge"]] != "COMPLETED", log
+    assert "launching it again" not in log, log  # it had started: never launched again
     st = status(campaign)
     assert not st["complete"] and st["corrupt_results"] == 0, st
     before = snapshot(outdir)

@@ -112,6 +112,7 @@ def test_launchers_and_caches():
             '--ntasks="$SLURM_NTASKS")') in srun
     assert 'export NUMBA_CACHE_DIR="${TMPDIR:-/tmp}/swimhpc-numba-${USER:-$(id -u)}"' in srun
     assert '--ntasks-per-node=1 --cpus-per-task="$threads" "${SWIMHPC[@]}" slurm warmup' in srun
+    assert "START_RETRIES=1\n" in srun and "    run_step || rc=$?\n" in srun
     p = parse_profile({"launch": {"launcher": "mpiexec", "mpiexec": "'/opt/my mpi/mpiexec' -bind-to core"},
                        "environment": {"numba_cache": "/scratch/it's/cache",
                                        "swimhpc": "python -m swimhpc.cli"}})
@@ -120,6 +121,8 @@ def test_launchers_and_caches():
     assert "export NUMBA_CACHE_DIR='/scratch/it'\"'\"'s/cache'" in mpi
     assert "srun --nodes=1 --ntasks=1" in mpi  # a shared cache is filled once
     assert "SWIMHPC=(python -m swimhpc.cli)" in mpi
+    never = parse_profile({"launch": {"start_retries": 0}})
+    assert "START_RETRIES=0\n" in render(never, fake_target(), ("single",))["single.sbatch"]
     for var in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS"):
         assert f'{var}="$threads"' in mpi
     assert "threads=${SLURM_CPUS_PER_TASK:-1}" in mpi

@@ -175,7 +175,9 @@ def test_single_job_mpi_across_two_nodes(two_nodes, shared, reference, launcher)
     """The single template on 2 nodes x 2 ranks: the warmup compiles once per node (into
     each node's own /tmp), stale segments planted on both nodes for the job's first steps
     are removed on each node (where the nodes are namespaces of this machine), results come
-    from ranks on both nodes, and the cube equals the local run's."""
+    from ranks on both nodes, and the cube equals the local run's. (A launch that died in
+    MPI start-up, Slurm's pmi2 limit, is launched again by the template: docs/slurm.md; the
+    CI run of 2026-12-24 failed here on such a launch before the templates did so.)"""
     first, second = two_nodes
     campaign = copy_quickstart(shared / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
@@ -222,9 +224,13 @@ def test_array_on_two_nodes(two_nodes, shared, reference):
     campaign = copy_quickstart(shared / AWKWARD)
     outdir = campaign.parent / "runs" / "quickstart"
     prof = two_node_profile(shared, max_array_size="2")
-    for _ in range(2):
+    for attempt in range(2):
+        # a resubmission leaves out the deps job once the sedimentation stage is done (the CI
+        # run of 2026-12-24: the first try's deps job completed, its array step died)
+        sed_left = status(campaign)["stages"]["sedimentation"]["pending"] > 0
+        assert sed_left or attempt > 0
         jobs = submit(prof, campaign, "array")
-        assert set(jobs) == {"deps", "array", "merge"}, jobs
+        assert set(jobs) == {"array", "merge"} | ({"deps"} if sed_left else set()), jobs
         states = wait_jobs(list(jobs.values()), outdir, 500)
         if states[jobs["merge"]] == "COMPLETED" or not died_in_mpi_init(
                 logs_of(outdir, jobs.values())):

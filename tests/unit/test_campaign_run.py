@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -271,6 +272,22 @@ def test_early_usr1_drains_before_any_task(tmp_path):
     if out.exists():
         assert not store.read(out).problems
     _run(campaign, workers=2)
+    assert status(load_campaign(campaign))["complete"]
+
+
+def test_started_file_is_written_once_up_and_never_by_a_death_in_start_up(tmp_path):
+    """`run --started-file` (what the Slurm templates decide a relaunch by): written once
+    the run is up; a process that dies in start-up (the test-only fault before MPI_Init)
+    exits non-zero without it, having written nothing."""
+    campaign = write_campaign(tmp_path)
+    up = tmp_path / "started"
+    died = cli("run", str(campaign), "--started-file", str(up), env={
+        ENV: json.dumps([{"stage": "startup", "fault": "exit"}])})
+    assert died.returncode == 3 and not up.exists(), died.stderr
+    assert not (tmp_path / "out").exists()  # nothing written
+    proc = cli("run", str(campaign), "--started-file", str(up), "--workers", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert re.fullmatch(r"started on 1 rank\(s\), pid [0-9]+\n", up.read_text())
     assert status(load_campaign(campaign))["complete"]
 
 

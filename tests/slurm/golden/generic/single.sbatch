@@ -181,6 +181,38 @@ run_bg() {
     return "$rc"
 }
 
+# run_step [--shard I/N | --stage S]: the job's `swimhpc run` on all its ranks (run_bg, with
+# the time limits as they stand when it starts), launched again when it died in start-up:
+# a step across nodes now and then dies in MPI_Init a few seconds in (Slurm's pmi2 plugin,
+# docs/slurm.md "Known problems"). The runner writes the start-up file once every rank is up
+# (MPI_Init and a barrier), before it hands out any task: a step that failed without it has
+# dispatched nothing, so launching it again loses and repeats nothing. At most
+# [launch].start_retries more launches; never after a drain request. Returns the last status.
+START_RETRIES=1
+run_step() {
+    local rc try=0 up="$SWIMHPC_LOGS/.started-${SLURM_JOB_ID:-nojob}"
+    while :; do
+        rm -f -- "$up"
+        rc=0
+        run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" "$@" \
+            --time-limit "$(time_left_s)" --walltime-left "$(walltime_left_s)" \
+            --started-file "$up" "${RUN_OPTS[@]}" || rc=$?
+        if [ "$rc" -eq 0 ] || [ -e "$up" ] || [ "$drained" -eq 1 ] \
+                || [ "$try" -ge "$START_RETRIES" ]; then
+            break
+        fi
+        try=$((try + 1))
+        log "the step died in start-up (status $rc) before every rank was up: it dispatched" \
+            "nothing; launching it again (retry $try of $START_RETRIES)"
+        clear_stale_mpich_shm_all_nodes  # the dead step's segments
+    done
+    if [ "$rc" -ne 0 ] && [ ! -e "$up" ] && [ "$drained" -eq 0 ]; then
+        log "the step died in start-up (status $rc) on each of its $((try + 1)) launch(es)"
+    fi
+    rm -f -- "$up"
+    return "$rc"
+}
+
 # selection_complete [--shard I/N | --stage S]: `swimhpc status --json` says that this part of
 # the campaign (all of it without arguments) has nothing left to run: from the results on
 # disk, whatever signal the job got. A job's exit status is this answer, so that the merge
@@ -218,9 +250,7 @@ if [ "$drained" -eq 1 ]; then
     log "drained before the run started: not starting it"
 else
     log "running $SWIMHPC_CAMPAIGN on $SLURM_NTASKS ranks"
-    run_bg "${LAUNCH[@]}" "${RANK[@]}" "${SWIMHPC[@]}" run "$SWIMHPC_CAMPAIGN" \
-        --time-limit "$(time_left_s)" \
-        --walltime-left "$(walltime_left_s)" "${RUN_OPTS[@]}" || rc=$?
+    run_step || rc=$?
     log "swimhpc run exited with status $rc (drained: $drained)"
 fi
 if [ "$rc" -ne 0 ]; then exit "$rc"; fi
