@@ -67,7 +67,9 @@ def test_a_step_that_dies_at_every_start_up_fails_after_its_retries(tmp_path):
     log = logs_of(outdir)
     assert states[jobs["single"]] == "FAILED" and states[jobs["merge"]] != "COMPLETED", log
     assert log.count("launching it again (retry 1 of 1)") == 1, log
-    assert "died in start-up (status 3) on each of its 2 launch(es)" in log, log
+    # status 3 is the fault's exit; srun may end the step first with the other ranks
+    # terminated (143), when one rank's exit reaches it before the others'
+    assert re.search(r"died in start-up \(status (3|143)\) on each of its 2 launch\(es\)", log), log
     assert all(v["done"] == 0 for v in status(campaign)["stages"].values())  # nothing ran
     assert not list((outdir / "slurm" / "logs").glob(".started-*"))
 
