@@ -18,7 +18,10 @@ import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [f"campaigns/paper/{n}.toml" for n in
-           ("fig12_ci", "fig11_ci", "fig6_ci", "fig7_ci", "capsule_resolution_ci")]
+           ("fig12_ci", "fig11_ci", "fig6_ci", "fig7_ci", "capsule_resolution_ci",
+            "capsule_resolution_r13")]
+#: the resolution study: the reduced radii, then the paper's R = 13.2 with the same protocol
+RESOLUTION = ("capsule_resolution_ci", "capsule_resolution_r13")
 
 
 def si(da) -> np.ndarray:
@@ -66,25 +69,54 @@ def table(campaign: Path) -> list[float]:
     return runtimes
 
 
-def resolution_fit(campaign: Path, cube) -> None:
-    """A resolution study (a ``dx`` axis): the capsule radius in cells R = radius / dx, the
-    least-squares fit v_s(R) = a - b / R (first-order convergence of the bounce-back-free
-    immersed boundary's effective radius) and its value at the paper's R = 13.2, and the
-    spread of v_n/|v_s| over R."""
+def resolution_points(campaign: Path, cube) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R, |v_s| in mm/s, v_n/|v_s|) along a campaign's ``dx`` axis; R = radius / dx, the
+    capsule radius in cells."""
     from swimhpc.campaign.spec import load_campaign
 
     raw = load_campaign(campaign).scene
     radius = raw["particle"]["radius"] / raw["units"]["length"]  # model units, as dx
-    dx = np.asarray(cube.dx.values, dtype=float)
-    R = radius / dx
-    v_s = np.abs(1e3 * si(cube.v_s))
+    R = radius / np.atleast_1d(np.asarray(cube.dx.values, dtype=float))
+    return (R, np.atleast_1d(np.abs(1e3 * si(cube.v_s))),
+            np.atleast_1d(np.asarray(cube.v_n_over_v_s.values, dtype=float)))
+
+
+def inverse_r_fit(R, v_s) -> tuple[float, float, float]:
+    """Least squares v_s(R) = a - b / R (first-order convergence of the immersed boundary's
+    effective radius): (a, b, worst relative residual)."""
     a, b = np.linalg.lstsq(np.vstack([np.ones_like(R), -1.0 / R]).T, v_s, rcond=None)[0]
-    worst = np.max(np.abs((a - b / R) / v_s - 1.0))
-    ratio = np.asarray(cube.v_n_over_v_s.values, dtype=float)
+    return a, b, float(np.max(np.abs((a - b / R) / v_s - 1.0)))
+
+
+def resolution_fit(campaign: Path, cube) -> None:
+    """A resolution study (a ``dx`` axis): the fit of :func:`inverse_r_fit`, its value at the
+    paper's R = 13.2, and the spread of v_n/|v_s| over R."""
+    R, v_s, ratio = resolution_points(campaign, cube)
+    a, b, worst = inverse_r_fit(R, v_s)
     print(f"\nresolution: R = {', '.join(f'{r:.3g}' for r in R)} cells; |v_s| = {a:.4g} - "
           f"{b:.4g} / R mm/s (least squares, worst residual {100 * worst:.2g} %): "
           f"{a - b / 13.2:.4g} mm/s at R = 13.2, {a:.4g} in the limit; v_n/|v_s| from "
           f"{ratio.min():.4g} to {ratio.max():.4g} (spread {100 * np.ptp(ratio) / np.abs(ratio).mean():.2g} %)")
+
+
+def resolution_with_paper(paths: list[Path]) -> None:
+    """The reduced radii's 1/R extrapolation of v_s against the paper's R = 13.2 run with the
+    same protocol, and the fit and the v_n/|v_s| spread over all the radii."""
+    study = [next((c for c in paths if c.stem == name), None) for name in RESOLUTION]
+    if any(c is None or not cube_of(c).exists() for c in study):
+        return
+    pts = [resolution_points(c, xr.open_dataset(cube_of(c))) for c in study]
+    (R0, v0, q0), (R1, v1, q1) = pts
+    a, b, _ = inverse_r_fit(R0, v0)
+    print(f"## resolution with the paper's R = {', '.join(f'{r:.3g}' for r in R1)}")
+    for r, v, q in zip(R1, v1, q1):
+        print(f"R = {r:.3g}: |v_s| = {v:.4g} mm/s measured, {a - b / r:.4g} extrapolated from "
+              f"R = {', '.join(f'{x:.3g}' for x in R0)} ({100 * ((a - b / r) / v - 1):+.2g} %); "
+              f"v_n/|v_s| = {q:.4g}")
+    R, v, q = np.concatenate([R0, R1]), np.concatenate([v0, v1]), np.concatenate([q0, q1])
+    a, b, worst = inverse_r_fit(R, v)
+    print(f"all radii: |v_s| = {a:.4g} - {b:.4g} / R mm/s (worst residual {100 * worst:.2g} %), "
+          f"{a:.4g} in the limit; v_n/|v_s| from {q.min():.4g} to {q.max():.4g}\n")
 
 
 def costs(campaign: Path, outdir: Path) -> list[float]:
@@ -159,7 +191,10 @@ def main() -> None:
     paths = [ROOT / c if not Path(c).is_absolute() else Path(c) for c in args.campaigns]
     measured = []
     for c in paths:
-        measured += table(c)
+        runtimes = table(c)
+        if c.stem.endswith("_ci"):      # the reduced campaigns: the scale of the estimates
+            measured += runtimes
+    resolution_with_paper(paths)
     if measured:
         per_task = float(np.mean(measured))
         print(f"## estimates of the full campaigns at the mean measured task time "
