@@ -25,12 +25,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import swimhpc  # noqa: E402
+from swimhpc.compiled import njit  # noqa: E402  (the project's kernel cache)
 
 CAPSULE = ROOT / "campaigns" / "scenes" / "capsule.toml"
 REDUCED = {"numerics.dx": 2.5e-6, "numerics.tau": 0.57197, "numerics.box_cells": 46,
@@ -63,7 +63,7 @@ def run(label, scene):
     return float(ds["v_n"]) * scene.units["length"] / scene.units["time"] * 1e3, d
 
 
-@njit(cache=True)
+@njit
 def _reduced_drift(eps, U, history, periods, nper, fit_from, a, rp, rf, eta, T, g):
     """The loop of :func:`reduced_drift`: implicit in the slip w = v - u0 at each step (the
     drag factor of the step before), the Basset integral exact for a piecewise-linear slip
