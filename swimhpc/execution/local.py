@@ -13,6 +13,11 @@ killed campaign leaves no orphan still writing results. On a drain the parent ra
 child's shared drain flag: a task of a solver that checkpoints saves its state at its next
 period boundary and stops (:mod:`swimhpc.solvers.checkpoint`), the rest of the batch comes
 back unstarted.
+
+Threads: the compiled kernels (numba ``parallel=True``) use every core by default, so N local
+workers on C cores would run N x C threads. Unless ``NUMBA_NUM_THREADS`` is set (the user's
+choice, and what the Slurm templates set from ``--cpus-per-task``), each local worker runs
+``max(1, C // N)`` threads (:func:`worker_threads`).
 """
 
 from __future__ import annotations
@@ -83,10 +88,35 @@ def _die_with_parent() -> None:
         pass
 
 
+def worker_threads(workers: int) -> int | None:
+    """Threads of each of ``workers`` local workers: the cores shared out, at least one;
+    None (numba's own default) when ``NUMBA_NUM_THREADS`` is set."""
+    if os.environ.get("NUMBA_NUM_THREADS"):
+        return None
+    return max(1, default_workers() // max(1, workers))
+
+
+def limit_threads(threads: int | None) -> None:
+    """Make this process's compiled kernels run ``threads`` threads (None: leave them). Before
+    numba is imported this is its environment variable; after, ``numba.set_num_threads``
+    (bounded by the count numba started with)."""
+    if threads is None:
+        return
+    import sys
+
+    if "numba" not in sys.modules:
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)
+        return
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
 def _child_main(conn, outdir: str, fn: str, shard_name: str, drain,
-                every_s: float | None) -> None:
+                every_s: float | None, threads: int | None = None) -> None:
     _die_with_parent()
     ignore_stop_signals()
+    limit_threads(threads)
     checkpoint.configure(drain=lambda: bool(drain.value), every_s=every_s)
     run = resolve(fn)
     writer = LazyWriter(Path(outdir), "worker", shard_name)
@@ -150,8 +180,9 @@ class LazyWriter:
 class ChildWorker:
     """One worker process and the tasks it holds."""
 
-    def __init__(self, outdir: Path, fn: str = DEFAULT_FN, policy: TaskPolicy | None = None):
-        self.outdir, self.fn = outdir, fn
+    def __init__(self, outdir: Path, fn: str = DEFAULT_FN, policy: TaskPolicy | None = None,
+                 threads: int | None = None):
+        self.outdir, self.fn, self.threads = outdir, fn, threads
         self.policy = policy or TaskPolicy()
         self._ctx = mp.get_context("fork")
         preload(fn)
@@ -164,7 +195,7 @@ class ChildWorker:
         self.drain = self._ctx.RawValue("b", 0)  # set by request_drain, read by the child
         self.proc = self._ctx.Process(target=_child_main, args=(
             child, str(self.outdir), self.fn, self.shard_name, self.drain,
-            self.policy.checkpoint_every), daemon=True)
+            self.policy.checkpoint_every, self.threads), daemon=True)
         self.proc.start()
         child.close()
         self.held: list[dict[str, Any]] = []
@@ -371,7 +402,8 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
              ) -> None:
     policy = policy or TaskPolicy()
     writer = LazyWriter(outdir, "master")
-    pool = [ChildWorker(outdir, fn, policy) for _ in range(workers)]
+    threads = worker_threads(workers)
+    pool = [ChildWorker(outdir, fn, policy, threads) for _ in range(workers)]
     try:
         while True:
             record_blocked(sched, outdir, writer, progress)
