@@ -19,7 +19,7 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [f"campaigns/paper/{n}.toml" for n in
            ("fig12_ci", "fig11_ci", "fig6_ci", "fig7_ci", "capsule_resolution_ci",
-            "capsule_resolution_r13")]
+            "capsule_resolution_r13", "capsule_time_ci", "capsule_density_field_ci")]
 #: the resolution study: the reduced radii, then the paper's R = 13.2 with the same protocol
 RESOLUTION = ("capsule_resolution_ci", "capsule_resolution_r13")
 
@@ -65,6 +65,7 @@ def table(campaign: Path) -> list[float]:
     if "dx" in cube.dims and cube.sizes["dx"] >= 2 and "v_s" in cube:
         resolution_fit(campaign, cube)
     runtimes = costs(campaign, cube_path.parent)
+    windows(campaign, cube_path.parent)
     print()
     return runtimes
 
@@ -148,14 +149,54 @@ def costs(campaign: Path, outdir: Path) -> list[float]:
     print(f"\nmeasured: {len(runtimes)} tasks done ({int((stages == 0).sum())} sedimentation), "
           f"{runtimes.sum():.0f} s wall in all = {runtimes.sum() / 3600:.3g} core-hours, "
           f"{runtimes.mean():.0f} s per task")
-    full = campaign.with_name(campaign.name.replace("_ci.toml", ".toml"))
-    if full != campaign and full.exists():
-        (a_ci, n_ci), (a_full, n_full) = a_priori(campaign), a_priori(full)
-        est = runtimes.mean() * n_ci * a_full / a_ci
-        print(f"full campaign {full.name}: {n_full} tasks, a-priori cost {a_full / a_ci:.3g} x "
-              f"this one's ({n_ci} tasks), i.e. about {est / 3600:.3g} core-hours at the speed "
-              "measured here")
+    line = full_estimate(campaign, float(runtimes.mean()))
+    if line:
+        print(f"{line} at the speed measured here")
     return [float(t) for t in runtimes]
+
+
+def full_estimate(campaign: Path, per_task: float) -> str:
+    """The estimate of a reduced campaign's full version (``NAME_ci.toml`` -> ``NAME.toml``)
+    as one line: ``per_task`` seconds x the reduced task count x the planner's a-priori cost
+    ratio full / reduced (cells x steps x effects). Empty when there is no full version."""
+    full = campaign.with_name(campaign.name.replace("_ci.toml", ".toml"))
+    if full == campaign or not full.exists():
+        return ""
+    (a_ci, n_ci), (a_full, n_full) = a_priori(campaign), a_priori(full)
+    est = per_task * n_ci * a_full / a_ci
+    return (f"{full.name}: {n_full} tasks, a-priori ratio {a_full / a_ci:.3g} to "
+            f"{campaign.name} ({n_ci} tasks): about {est / 3600:.3g} core-hours")
+
+
+#: width of the windows of :func:`windows`, in periods
+WINDOW = 10
+
+
+def windows(campaign: Path, outdir: Path, width: int = WINDOW) -> None:
+    """The drift of every finished task over successive windows of ``width`` periods of its
+    y_c(t) (the fit of ``observables.mean_velocity``, as for v_n): whether v_n and v_s are
+    converged in time. Printed for tasks of at least three windows."""
+    from swimhpc.campaign.spec import load_campaign
+    from swimhpc.observables import mean_velocity
+    from swimhpc.storage import store
+
+    raw = load_campaign(campaign).scene
+    units = raw.get("units", {})
+    to_ms = float(units.get("length", 1.0)) / float(units.get("time", 1.0))
+    T = float(raw["shaking"]["period"]) / float(units.get("time", 1.0))
+    res = store.read(outdir, verify=False)
+    done = np.flatnonzero(res.cols["status"] == 0)
+    stages = np.asarray(res.cols["stage"])
+    for i, ser in sorted(res.series(done).items()):
+        t, y = np.asarray(ser["time"]), np.asarray(ser["y_c"])
+        n = int(round(t[-1] / T)) // width
+        if n < 3:
+            continue
+        v = [1e3 * to_ms * mean_velocity(t, y, (k * width * T, (k + 1) * width * T), T)["v_n"]
+             for k in range(n)]
+        stage = "sedimentation" if stages[i] == 0 else "shaking"
+        print(f"\nrecord {i} ({stage}), drift over windows of {width} periods (mm/s): "
+              + ", ".join(f"{k * width}-{(k + 1) * width}: {x:.4g}" for k, x in enumerate(v)))
 
 
 def stokes(campaign: Path) -> None:
@@ -200,12 +241,9 @@ def main() -> None:
         print(f"## estimates of the full campaigns at the mean measured task time "
               f"({per_task:.0f} s, {len(measured)} tasks)")
         for c in paths:
-            full = c.with_name(c.name.replace("_ci.toml", ".toml"))
-            if full != c and full.exists():
-                (a_ci, n_ci), (a_full, n_full) = a_priori(c), a_priori(full)
-                est = per_task * n_ci * a_full / a_ci
-                print(f"{full.name}: {n_full} tasks, a-priori ratio {a_full / a_ci:.3g} to "
-                      f"{c.name} ({n_ci} tasks): about {est / 3600:.3g} core-hours")
+            line = full_estimate(c, per_task)
+            if line:
+                print(line)
 
 
 if __name__ == "__main__":
