@@ -1,9 +1,10 @@
 """Threads of local workers: the same small lattice Boltzmann campaign (the capsule of
 campaigns/scenes/capsule.toml at R = 4 cells, a few periods per task) run with
 ``swimhpc run --workers N`` twice in the same run: with the cores shared out among the
-workers (the default, ``swimhpc.execution.local.worker_threads``) and with every worker
-running numba's default, all the cores (``NUMBA_NUM_THREADS`` set to the core count: what
-every local worker did before). Prints the wall time of each and their ratio.
+workers that run at once (the default, ``swimhpc.execution.local.batch_threads``) and with
+every worker running numba's default, all the cores (``NUMBA_NUM_THREADS`` set to the core
+count: what every local worker did before). Then the same for a campaign of one task (a lone
+task gets every core when shared out). Prints the wall time of each and their ratio.
 
     .venv/bin/python benchmarks/worker_threads.py [--workers 2] [--tasks 4] [--periods 2]
 
@@ -67,22 +68,26 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=4)
     ap.add_argument("--periods", type=int, default=2)
     args = ap.parse_args()
-    from swimhpc.execution.local import default_workers, worker_threads
+    from swimhpc.execution.local import default_workers
 
     cores = default_workers()
     os.environ.pop("NUMBA_NUM_THREADS", None)
-    shared = worker_threads(args.workers)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         run(folder, "warm", 1, 1, 1, None)
         t_shared = run(folder, "shared", args.tasks, args.periods, args.workers, None)
         t_all = run(folder, "all", args.tasks, args.periods, args.workers, cores)
+        t_one = run(folder, "one", 1, args.periods, args.workers, None)
+        t_one_1 = run(folder, "one1", 1, args.periods, args.workers, 1)
     print(f"# worker threads ({machine()}, {cores} cores)")
     print(f"{args.tasks} capsule tasks (R = 4 cells, 46^3, {args.periods} periods each), "
           f"--workers {args.workers}")
-    print(f"cores shared out ({shared} thread(s) per worker): {t_shared:.1f} s")
+    print(f"cores shared out ({max(1, cores // args.workers)} thread(s) per worker while all "
+          f"run): {t_shared:.1f} s")
     print(f"every worker on all {cores} cores ({args.workers * cores} threads): {t_all:.1f} s")
     print(f"ratio all / shared: {t_all / t_shared:.2f}")
+    print(f"one task, --workers {args.workers}: shared out (all {cores} cores) {t_one:.1f} s, "
+          f"one thread {t_one_1:.1f} s, ratio {t_one_1 / t_one:.2f}")
 
 
 if __name__ == "__main__":

@@ -16,8 +16,11 @@ back unstarted.
 
 Threads: the compiled kernels (numba ``parallel=True``) use every core by default, so N local
 workers on C cores would run N x C threads. Unless ``NUMBA_NUM_THREADS`` is set (the user's
-choice, and what the Slurm templates set from ``--cpus-per-task``), each local worker runs
-``max(1, C // N)`` threads (:func:`worker_threads`).
+choice, and what the Slurm templates set from ``--cpus-per-task``), each batch goes out with
+a thread count, the cores shared among the workers that will run at once
+(:func:`batch_threads`): ``C // N`` while every worker has work, more for the last tasks of a
+stage or a stage of fewer tasks than workers (a campaign's sedimentation stage), when the
+others idle.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import importlib
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -88,35 +92,34 @@ def _die_with_parent() -> None:
         pass
 
 
-def worker_threads(workers: int) -> int | None:
-    """Threads of each of ``workers`` local workers: the cores shared out, at least one;
-    None (numba's own default) when ``NUMBA_NUM_THREADS`` is set."""
-    if os.environ.get("NUMBA_NUM_THREADS"):
-        return None
-    return max(1, default_workers() // max(1, workers))
+def shares_cores() -> bool:
+    """Whether local workers share out the cores: not when ``NUMBA_NUM_THREADS`` is set."""
+    return not os.environ.get("NUMBA_NUM_THREADS")
+
+
+def batch_threads(cores: int, busy: int, idle: int, ready: int) -> int:
+    """Threads for a batch sent now to one worker: the cores shared among the workers that
+    will run at once -- the ``busy`` others, this one, and as many of the ``idle`` others as
+    there are ``ready`` tasks left for them; at least one."""
+    return max(1, cores // (busy + 1 + min(idle, ready)))
 
 
 def limit_threads(threads: int | None) -> None:
-    """Make this process's compiled kernels run ``threads`` threads (None: leave them). Before
-    numba is imported this is its environment variable; after, ``numba.set_num_threads``
-    (bounded by the count numba started with)."""
+    """Make this process's compiled kernels run ``threads`` threads (None: leave them),
+    bounded by the count numba started with (all the cores unless NUMBA_NUM_THREADS). A
+    child applies it when its tasks are the solvers' (they import numba anyway) or numba is
+    loaded already: a task function that never computes is not made to import numba."""
     if threads is None:
-        return
-    import sys
-
-    if "numba" not in sys.modules:
-        os.environ["NUMBA_NUM_THREADS"] = str(threads)
         return
     import numba
 
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
 def _child_main(conn, outdir: str, fn: str, shard_name: str, drain,
-                every_s: float | None, threads: int | None = None) -> None:
+                every_s: float | None) -> None:
     _die_with_parent()
     ignore_stop_signals()
-    limit_threads(threads)
     checkpoint.configure(drain=lambda: bool(drain.value), every_s=every_s)
     run = resolve(fn)
     writer = LazyWriter(Path(outdir), "worker", shard_name)
@@ -129,6 +132,10 @@ def _child_main(conn, outdir: str, fn: str, shard_name: str, drain,
                 break
             if batch is None:
                 break
+            if isinstance(batch, tuple):  # (batch, threads): see "Threads" above
+                batch, threads = batch
+                if fn == DEFAULT_FN or "numba" in sys.modules:  # a solver imports it anyway
+                    limit_threads(threads)
             done: list[dict[str, Any]] = []
             first = time.monotonic()
             last = len(batch) - 1
@@ -180,9 +187,8 @@ class LazyWriter:
 class ChildWorker:
     """One worker process and the tasks it holds."""
 
-    def __init__(self, outdir: Path, fn: str = DEFAULT_FN, policy: TaskPolicy | None = None,
-                 threads: int | None = None):
-        self.outdir, self.fn, self.threads = outdir, fn, threads
+    def __init__(self, outdir: Path, fn: str = DEFAULT_FN, policy: TaskPolicy | None = None):
+        self.outdir, self.fn = outdir, fn
         self.policy = policy or TaskPolicy()
         self._ctx = mp.get_context("fork")
         preload(fn)
@@ -195,7 +201,7 @@ class ChildWorker:
         self.drain = self._ctx.RawValue("b", 0)  # set by request_drain, read by the child
         self.proc = self._ctx.Process(target=_child_main, args=(
             child, str(self.outdir), self.fn, self.shard_name, self.drain,
-            self.policy.checkpoint_every, self.threads), daemon=True)
+            self.policy.checkpoint_every), daemon=True)
         self.proc.start()
         child.close()
         self.held: list[dict[str, Any]] = []
@@ -208,12 +214,13 @@ class ChildWorker:
     def busy(self) -> bool:
         return self.batches > 0
 
-    def send(self, batch: list[dict[str, Any]]) -> None:
+    def send(self, batch: list[dict[str, Any]], threads: int | None = None) -> None:
+        """Queue a batch; ``threads``: the kernel threads its tasks run (None: leave them)."""
         if not self.held:
             self.task_started = time.monotonic()
         self.held.extend(batch)
         self.batches += 1
-        self.conn.send(batch)
+        self.conn.send(batch if threads is None else (batch, threads))
 
     def acknowledged(self, summary: dict[str, Any]) -> dict[str, Any]:
         """A task's report arrived (the next one starts now); returns its payload."""
@@ -402,8 +409,8 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
              ) -> None:
     policy = policy or TaskPolicy()
     writer = LazyWriter(outdir, "master")
-    threads = worker_threads(workers)
-    pool = [ChildWorker(outdir, fn, policy, threads) for _ in range(workers)]
+    pool = [ChildWorker(outdir, fn, policy) for _ in range(workers)]
+    cores = default_workers() if shares_cores() else 0
     try:
         while True:
             record_blocked(sched, outdir, writer, progress)
@@ -417,7 +424,12 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
                         batch = sched.take(sched.guided(workers, cap=64))
                         if not batch:
                             break
-                        w.send(batch)
+                        threads = None
+                        if cores:
+                            busy = sum(x.busy for x in pool if x is not w)
+                            threads = batch_threads(cores, busy, workers - 1 - busy,
+                                                    sched.ready)
+                        w.send(batch, threads)
             else:
                 for w in pool:
                     if w.busy and not w.drain.value:

@@ -1,7 +1,7 @@
-"""Local workers share out the cores (swimhpc/execution/local.py, "Threads"): N workers on C
-cores run max(1, C // N) kernel threads each, unless NUMBA_NUM_THREADS is set. Without the
-split two workers on two cores ran four threads, and a capsule task took 5x its time alone
-instead of 2x (benchmarks/RESULTS.md, "Threads of local workers")."""
+"""Local workers share out the cores (swimhpc/execution/local.py, "Threads"): each batch runs
+the cores shared among the workers that will run at once, unless NUMBA_NUM_THREADS is set.
+Without it two workers on two cores ran four threads, and a lone task (a sedimentation
+stage) would run one thread while the other core idles (benchmarks/worker_threads.py)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,13 @@ import os
 import subprocess
 import sys
 
-import pytest
+import numba  # loaded here, so the forked children apply the thread counts at once
 
 from swimhpc.execution import local
 
 
 def threads_task(payload, outdir, writer):
     """A task that reports the thread count its kernels would run."""
-    import numba
-
     return {"id": payload["id"], "row": payload.get("row"), "status": "ok",
             "threads": numba.get_num_threads()}
 
@@ -25,37 +23,102 @@ def threads_task(payload, outdir, writer):
 FN = f"{__name__}:threads_task"
 
 
-def test_workers_share_out_the_cores(monkeypatch):
-    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
-    monkeypatch.setattr(local, "default_workers", lambda: 4)
-    assert [local.worker_threads(n) for n in (1, 2, 3, 4, 8)] == [4, 2, 1, 1, 1]
+def test_the_cores_are_shared_among_the_workers_that_run_at_once():
+    # 4 cores, 2 workers: both busy (or one busy and a task ready for the idle one): 2 each
+    assert local.batch_threads(4, busy=1, idle=0, ready=9) == 2
+    assert local.batch_threads(4, busy=0, idle=1, ready=3) == 2
+    # the last task, the other worker idle with nothing to do: all 4 cores
+    assert local.batch_threads(4, busy=0, idle=1, ready=0) == 4
+    # 4 workers on 2 cores: never below one; 3 workers, 2 running: 2 // 2
+    assert local.batch_threads(2, busy=3, idle=0, ready=5) == 1
+    assert local.batch_threads(2, busy=1, idle=1, ready=0) == 1
 
 
 def test_an_explicit_thread_count_is_left_alone(monkeypatch):
     monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
-    assert local.worker_threads(2) is None
+    assert not local.shares_cores()
+    monkeypatch.delenv("NUMBA_NUM_THREADS")
+    assert local.shares_cores()
 
 
-@pytest.mark.parametrize("numba_first", [False, True])
-def test_limit_threads_before_and_after_numba_is_imported(numba_first):
-    """Both ways of setting the count (environment before the import, set_num_threads
-    after) give the kernels one thread, in a fresh interpreter without NUMBA_NUM_THREADS."""
+def _child_threads(tmp_path, threads):
+    w = local.ChildWorker(tmp_path, FN)
+    try:
+        w.send([{"id": "0" * 16, "row": 0}], threads)
+        done, end = w.conn.recv()
+    finally:
+        w.close()
+    return done[0]["threads"]
+
+
+def test_a_child_runs_the_threads_its_batch_names(tmp_path):
+    assert _child_threads(tmp_path, 1) == 1
+    assert _child_threads(tmp_path, None) == numba.config.NUMBA_NUM_THREADS
+
+
+def test_limit_threads_in_a_fresh_interpreter():
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    code = ("import numba\n" if numba_first else "") + (
-        "from swimhpc.execution.local import limit_threads\n"
-        "limit_threads(1)\n"
-        "import numba\n"
-        "print(numba.get_num_threads(), numba.config.NUMBA_NUM_THREADS)\n")
+    code = ("from swimhpc.execution.local import limit_threads\n"
+            "limit_threads(1)\n"
+            "import numba\n"
+            "print(numba.get_num_threads())\n")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, timeout=120, check=True).stdout.split()
     assert int(out[0]) == 1
-    assert int(out[1]) == (1 if not numba_first else int(out[1]))
 
 
-def test_a_child_worker_runs_the_threads_it_was_given(tmp_path):
-    w = local.ChildWorker(tmp_path, FN, threads=1)
-    try:
-        events = list(w.run_batch([{"id": "0" * 16, "row": 0}]))
-    finally:
-        w.close()
-    assert events[0][0] == "done" and events[0][1]["threads"] == 1
+TOY = """
+[campaign]
+name = "toy"
+scene = "{scene}"
+sedimentation = "never"
+[axes.seconds]
+key = "shaking.period"
+values = {values}
+[output]
+dir = "out"
+"""
+
+
+def sleeping_task(payload, outdir, writer):
+    """Holds its worker for a moment and reports its kernel threads."""
+    import time
+
+    time.sleep(0.3)
+    return threads_task(payload, outdir, writer)
+
+
+def _pool_threads(tmp_path, n_tasks, workers):
+    """Thread counts of the tasks of a toy campaign run by ``run_pool``."""
+    from pathlib import Path
+
+    from swimhpc.campaign.plan import build_plan
+    from swimhpc.campaign.spec import load_campaign
+    from swimhpc.execution.control import Progress, StopFlag
+    from swimhpc.execution.schedule import Scheduler
+
+    scene = Path(__file__).resolve().parents[2] / "campaigns" / "scenes" / "two_drag.toml"
+    tmp_path.mkdir(parents=True)
+    (tmp_path / "toy.toml").write_text(TOY.format(scene=scene, values=[
+        float(k + 1) for k in range(n_tasks)]))
+    plan = build_plan(load_campaign(tmp_path / "toy.toml"))
+    sched = Scheduler(plan, list(range(len(plan))), {}, poison_limit=2)
+    got, finish = [], sched.finish
+
+    def keep(summary, in_flight=True):
+        got.append(summary["threads"])
+        finish(summary, in_flight)
+
+    sched.finish = keep
+    local.run_pool(sched, tmp_path, workers, StopFlag(), Progress(len(plan), quiet=True),
+                   fn=f"{__name__}:sleeping_task")
+    return got
+
+
+def test_the_pool_gives_a_lone_task_every_core_and_shares_them_otherwise(tmp_path,
+                                                                          monkeypatch):
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    cores = local.default_workers()
+    assert _pool_threads(tmp_path / "one", 1, 2) == [cores]
+    shared = _pool_threads(tmp_path / "four", 4, 2)
+    assert len(shared) == 4 and min(shared) == max(1, cores // 2)
