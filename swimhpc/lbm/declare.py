@@ -146,7 +146,14 @@ SECTIONS = {
         Field("check_every", int, "steps between two stability checks (NaN, Mach, density)",
               100, positive=True),
     ) + sphere_spec.NUMERICS + cap.NUMERICS,
-    "model": sphere_spec.MODEL_FIELDS + cap.MODEL,
+    "model": (
+        Field("initial_flow", str, "the liquid at step 0: 'shaken', moving with u0 (the exact "
+              "uniform oscillation from the first step: fluid and particle at u0(1/2)), or "
+              "'rest', fluid and particle at rest while the walls and the body force start at "
+              "u0(0): the bulk then carries -u0(0) = -eps U until the walls take it out over "
+              "the box's viscous time (a start from rest; swimhpc/lbm/forcing.py)", "shaken",
+              choices=("shaken", "rest")),
+    ) + sphere_spec.MODEL_FIELDS + cap.MODEL,
     "shear": cap.SHEAR,
 }
 

@@ -19,7 +19,14 @@ w_q c_q . m* / c_s^2 for BGK and for MRT with Guo forcing). Hence:
   F_n = rho_f [u0(n + 1/2) - u0(n - 1/2)] = rho_f du0/dt(n) (1 + O(w^2)) (a centred
   difference: second order, like Guo's scheme itself);
 * the fluid starts (step 0) at equilibrium with the velocity u0(1/2) when the body force
-  acts, at rest otherwise.
+  acts, at rest otherwise (``model.initial_flow = "shaken"``, the default).
+
+``model.initial_flow = "rest"`` starts the fluid (and a particle) at rest while the walls and
+the body force start at u0(0): the momentum then grows by the same F_n from zero, so the
+bulk moves with u0(t) - u0(1/2), a uniform offset -u0(1/2) ~ -eps U that the moving walls
+take out over the box's viscous time (periodic in all directions it stays). It is what a
+start from rest gives, kept as a choice to measure that start's transient
+(docs/REPRODUCTION.md, "The drift from the start").
 
 Then m*_n = rho_f u0(n + 1/2) for every n and the uniform oscillation is the exact discrete
 solution with walls and body force together: the fluid moves as the walls, to round-off
@@ -45,6 +52,7 @@ class Drive:
     eps: float
     body_force: bool
     rho: float = 1.0
+    from_rest: bool = False
 
     def u0(self, t: float) -> float:
         return _u0(t, self.amplitude, self.omega, self.eps)
@@ -61,12 +69,13 @@ class Drive:
 
     def initial_velocity(self) -> float:
         """The uniform velocity of the initial post-collision populations (step 0)."""
-        return self.u0(0.5) if self.body_force else 0.0
+        return self.u0(0.5) if self.body_force and not self.from_rest else 0.0
 
 
 def drive(scene) -> Drive:
     return Drive(amplitude=units.amplitude(scene), omega=units.omega(scene),
-                 eps=scene.shaking["asymmetry"], body_force=bool(scene.effects["body_force"]))
+                 eps=scene.shaking["asymmetry"], body_force=bool(scene.effects["body_force"]),
+                 from_rest=units.from_rest(scene))
 
 
 class BalancedDrive:

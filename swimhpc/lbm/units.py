@@ -54,13 +54,19 @@ def lattice_units(scene) -> LatticeUnits:
                         rho=fluid["density"])
 
 
-def peak_factor(eps: float) -> float:
-    """max over t of |sin wt + eps cos 2wt| (closed form: with s = sin wt the drive is
-    s + eps - 2 eps s^2 on -1 <= s <= 1; its extremes are s = +-1 and s = 1/(4 eps))."""
-    cands = [abs(1.0 - eps), abs(1.0 + eps)]
+def peak_factor(eps: float, offset: float = 0.0) -> float:
+    """max over t of |sin wt + eps cos 2wt - offset| (closed form: with s = sin wt the drive
+    is s + eps - 2 eps s^2 on -1 <= s <= 1; its extremes are s = +-1 and s = 1/(4 eps))."""
+    cands = [abs(1.0 - eps - offset), abs(1.0 + eps + offset)]
     if abs(4.0 * eps) >= 1.0:
-        cands.append(abs(eps + 1.0 / (8.0 * eps)))
+        cands.append(abs(eps + 1.0 / (8.0 * eps) - offset))
     return max(cands)
+
+
+def from_rest(scene) -> bool:
+    """Whether the fluid starts at rest under the body force (``model.initial_flow =
+    "rest"``; the liquid then carries u0(t) - u0(0) plus the walls' correction)."""
+    return bool(scene.effects["body_force"]) and scene.model["initial_flow"] == "rest"
 
 
 def steps_per_period(scene) -> float:
@@ -84,8 +90,13 @@ def omega(scene) -> float:
 
 
 def mach(scene) -> float:
-    """The lattice Mach number of the drive: max |u0| dt/dx / c_s."""
-    return amplitude(scene) * peak_factor(scene.shaking["asymmetry"]) / math.sqrt(CS2)
+    """The lattice Mach number of the drive: max |u0| dt/dx / c_s; started from rest, the
+    larger of it and max |u0(t) - u0(0)| (the bulk's velocity)."""
+    eps = scene.shaking["asymmetry"]
+    peak = peak_factor(eps)
+    if from_rest(scene):
+        peak = max(peak, peak_factor(eps, eps))
+    return amplitude(scene) * peak / math.sqrt(CS2)
 
 
 def gravity(scene) -> float:

@@ -201,3 +201,26 @@ def test_describe_prints_the_lattice(scenes_dir, capsys):
     lattice = next(v for k, v in info["summary"].items() if k.startswith("lattice"))
     assert lattice["U_lattice"] == pytest.approx(0.03, rel=1e-3)
     assert lattice["Mach"] == pytest.approx(0.03 * 1.8 * 3 ** 0.5, rel=1e-3)
+
+
+def test_a_start_from_rest_keeps_the_offset_in_a_periodic_box(scenes_dir):
+    """model.initial_flow = "rest" (swimhpc/lbm/forcing.py): the momentum grows by the same
+    F_n from zero, so a box periodic in all directions moves uniformly with u0(t) - u0(1/2)
+    for ever. u_deviation (against u0) is then |u0(1/2)| / U (eps + w/2) to the timing's
+    O(w^2) (2e-3, the shaken start's tolerance above), and the mean velocity plus u0(1/2)
+    is u0 at the samples to the same tolerance; the Mach check counts the offset."""
+    from swimhpc.lbm import forcing, units
+
+    scene = _scene(scenes_dir, **{"effects.walls": False, "model.initial_flow": "rest"})
+    ds = swimhpc.simulate(scene)
+    assert ds.attrs["status"] == "ok", ds.attrs["diagnostic"]
+    drive = forcing.drive(scene)
+    U, eps = drive.amplitude, scene.shaking["asymmetry"]
+    assert float(ds["u_deviation"]) == pytest.approx(abs(drive.u0(0.5)) / U, abs=2e-3)
+    t = ds[list(ds["u_mean"].dims)[0]].values / units.lattice_units(scene).dt
+    u0 = np.array([drive.u0(x) for x in t])
+    shifted = ds["u_mean"].values / units.lattice_units(scene).to_model(1.0, units.VELOCITY)
+    assert np.max(np.abs(shifted + drive.u0(0.5) - u0)) < 2e-3 * U
+    shaken = _scene(scenes_dir, **{"effects.walls": False})
+    assert units.mach(scene) == pytest.approx(units.mach(shaken) * units.peak_factor(eps, eps)
+                                              / units.peak_factor(eps))
