@@ -19,7 +19,8 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [f"campaigns/paper/{n}.toml" for n in
            ("fig12_ci", "fig11_ci", "fig6_ci", "fig7_ci", "capsule_resolution_ci",
-            "capsule_resolution_r13", "capsule_time_ci", "capsule_density_field_ci")]
+            "capsule_resolution_r13", "capsule_time_ci", "capsule_density_field_ci",
+            "capsule_start_ci")]
 #: the resolution study: the reduced radii, then the paper's R = 13.2 with the same protocol
 RESOLUTION = ("capsule_resolution_ci", "capsule_resolution_r13")
 

@@ -40,6 +40,31 @@ def write_campaign(folder: Path, text: str = SMALL, name: str = "c.toml") -> Pat
     return path
 
 
+#: one toy task per value of the coordinate ``seconds`` (the shaking period, a toy task
+#: function's seed), no sedimentation stage
+TOY = """
+[campaign]
+name = "toy"
+scene = "{scene}"
+sedimentation = "never"
+[axes.seconds]
+key = "shaking.period"
+values = {values}
+[output]
+dir = "out"
+"""
+
+
+def toy_plan(folder: Path, values=(1.0, 2.0, 3.0, 4.0)):
+    """The plan of a toy campaign of ``len(values)`` tasks in ``folder``."""
+    from swimhpc.campaign.plan import build_plan
+    from swimhpc.campaign.spec import load_campaign
+
+    path = write_campaign(folder, TOY.format(scene=SCENE, values=[float(v) for v in values]),
+                          "toy.toml")
+    return build_plan(load_campaign(path))
+
+
 def cli(*args: str, env: dict | None = None, timeout: float = 300, cwd=None):
     full = dict(os.environ)
     full.update(env or {})

@@ -20,21 +20,9 @@ from swimhpc.execution.local import run_inprocess, run_pool
 from swimhpc.execution.schedule import Scheduler
 from swimhpc.solvers import checkpoint
 from swimhpc.storage import store
+from _campaign_fixtures import toy_plan
 
 PERIODS = 40
-SCENE = Path(__file__).resolve().parents[2] / "campaigns" / "scenes" / "two_drag.toml"
-#: one toy task per value of the coordinate ``seconds`` (its seed)
-TOY = """
-[campaign]
-name = "toy"
-scene = "{scene}"
-sedimentation = "never"
-[axes.seconds]
-key = "shaking.period"
-values = [1.0, 2.0, 3.0, 4.0]
-[output]
-dir = "out"
-"""
 PERIOD_ENV = "SWIMHPC_TEST_TOY_PERIOD_S"  # seconds each toy period sleeps
 
 
@@ -62,15 +50,6 @@ def stepping_task(payload, outdir, writer):
 
 
 FN = f"{__name__}:stepping_task"
-
-
-def toy_plan(folder: Path):
-    from swimhpc.campaign.plan import build_plan
-    from swimhpc.campaign.spec import load_campaign
-
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "toy.toml").write_text(TOY.format(scene=SCENE))
-    return build_plan(load_campaign(folder / "toy.toml"))
 
 
 def ckpt_folder(outdir: Path) -> Path:

@@ -12,6 +12,7 @@ import sys
 import numba  # loaded here, so the forked children apply the thread counts at once
 
 from swimhpc.execution import local
+from _campaign_fixtures import toy_plan
 
 
 def threads_task(payload, outdir, writer):
@@ -67,19 +68,6 @@ def test_limit_threads_in_a_fresh_interpreter():
     assert int(out[0]) == 1
 
 
-TOY = """
-[campaign]
-name = "toy"
-scene = "{scene}"
-sedimentation = "never"
-[axes.seconds]
-key = "shaking.period"
-values = {values}
-[output]
-dir = "out"
-"""
-
-
 def sleeping_task(payload, outdir, writer):
     """Holds its worker for a moment and reports its kernel threads."""
     import time
@@ -90,18 +78,10 @@ def sleeping_task(payload, outdir, writer):
 
 def _pool_threads(tmp_path, n_tasks, workers):
     """Thread counts of the tasks of a toy campaign run by ``run_pool``."""
-    from pathlib import Path
-
-    from swimhpc.campaign.plan import build_plan
-    from swimhpc.campaign.spec import load_campaign
     from swimhpc.execution.control import Progress, StopFlag
     from swimhpc.execution.schedule import Scheduler
 
-    scene = Path(__file__).resolve().parents[2] / "campaigns" / "scenes" / "two_drag.toml"
-    tmp_path.mkdir(parents=True)
-    (tmp_path / "toy.toml").write_text(TOY.format(scene=scene, values=[
-        float(k + 1) for k in range(n_tasks)]))
-    plan = build_plan(load_campaign(tmp_path / "toy.toml"))
+    plan = toy_plan(tmp_path, range(1, n_tasks + 1))
     sched = Scheduler(plan, list(range(len(plan))), {}, poison_limit=2)
     got, finish = [], sched.finish
 
