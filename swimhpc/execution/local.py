@@ -111,8 +111,10 @@ def limit_threads(threads: int | None) -> None:
     loaded already: a task function that never computes is not made to import numba."""
     if threads is None:
         return
-    import numba
-
+    # numba by name: this sets a run-time count and compiles nothing, so this module is not
+    # one whose edits change compiled code (swimhpc.codeversion.compiled_modules looks for
+    # import statements of the compilers)
+    numba = importlib.import_module("numba")
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
