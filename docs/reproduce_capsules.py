@@ -65,8 +65,11 @@ def table(campaign: Path) -> list[float]:
         print("| " + " | ".join(row) + " |")
     if "dx" in cube.dims and cube.sizes["dx"] >= 2 and "v_s" in cube:
         resolution_fit(campaign, cube)
-    runtimes = costs(campaign, cube_path.parent)
-    windows(campaign, cube_path.parent)
+    from swimhpc.storage import store
+
+    res = store.read(cube_path.parent, verify=False)  # the task records of both tables
+    runtimes = costs(campaign, res)
+    windows(campaign, res)
     print()
     return runtimes
 
@@ -121,13 +124,11 @@ def resolution_with_paper(paths: list[Path]) -> None:
           f"{a:.4g} in the limit; v_n/|v_s| from {q.min():.4g} to {q.max():.4g}\n")
 
 
-def costs(campaign: Path, outdir: Path) -> list[float]:
+def costs(campaign: Path, res) -> list[float]:
     """Measured wall time of the campaign's finished tasks (both stages, from the store) and
     the estimate of the full campaign: the measured mean per task x the reduced campaign's
-    task count x the planner's a-priori cost ratio full / reduced (cells x steps x effects)."""
-    from swimhpc.storage import store
-
-    res = store.read(outdir, verify=False)
+    task count x the planner's a-priori cost ratio full / reduced (cells x steps x effects).
+    ``res``: the campaign's store (``swimhpc.storage.store.read``)."""
     done = res.cols["status"] == 0
     runtimes = np.asarray(res.cols["runtime"])[done]
     if not len(runtimes):
@@ -173,22 +174,25 @@ def full_estimate(campaign: Path, per_task: float) -> str:
 WINDOW = 10
 
 
-def windows(campaign: Path, outdir: Path, width: int = WINDOW) -> None:
+def windows(campaign: Path, res, width: int = WINDOW) -> None:
     """The drift of every finished task over successive windows of ``width`` periods of its
     y_c(t) (the fit of ``observables.mean_velocity``, as for v_n): whether v_n and v_s are
-    converged in time. Printed for tasks of at least three windows."""
+    converged in time. Printed for tasks of at least three windows, numbered as in the table
+    of :func:`costs`; ``res`` is the campaign's store."""
     from swimhpc.campaign.spec import load_campaign
     from swimhpc.observables import mean_velocity
-    from swimhpc.storage import store
 
     raw = load_campaign(campaign).scene
     units = raw.get("units", {})
     to_ms = float(units.get("length", 1.0)) / float(units.get("time", 1.0))
     T = float(raw["shaking"]["period"]) / float(units.get("time", 1.0))
-    res = store.read(outdir, verify=False)
     done = np.flatnonzero(res.cols["status"] == 0)
     stages = np.asarray(res.cols["stage"])
-    for i, ser in sorted(res.series(done).items()):
+    series = res.series(done)
+    for k, i in enumerate(done.tolist()):
+        if i not in series:
+            continue
+        ser = series[i]
         t, y = np.asarray(ser["time"]), np.asarray(ser["y_c"])
         n = int(round(t[-1] / T)) // width
         if n < 3:
@@ -196,7 +200,7 @@ def windows(campaign: Path, outdir: Path, width: int = WINDOW) -> None:
         v = [1e3 * to_ms * mean_velocity(t, y, (k * width * T, (k + 1) * width * T), T)["v_n"]
              for k in range(n)]
         stage = "sedimentation" if stages[i] == 0 else "shaking"
-        print(f"\nrecord {i} ({stage}), drift over windows of {width} periods (mm/s): "
+        print(f"\ntask {k} ({stage}), drift over windows of {width} periods (mm/s): "
               + ", ".join(f"{k * width}-{(k + 1) * width}: {x:.4g}" for k, x in enumerate(v)))
 
 
