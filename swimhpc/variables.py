@@ -33,6 +33,10 @@ VARIABLES: dict[str, tuple[str, tuple[int, int, int]]] = {
     "v_n_shaking": ("part of v_n due to the shaking (v_n - v_s)", VELOCITY),
     "v_n_over_v_s": ("v_n / |v_s|", NONE),
     "y_c": ("y of the centre of mass", LENGTH),
+    "x_c": ("x of the capsule's volume centroid (lattice node index x dx: the walls at "
+            "0.5 dx and (box_cells + 0.5) dx, the middle (box_cells + 1) dx / 2)", LENGTH),
+    "z_c": ("z of the capsule's volume centroid (lattice node index x dx: the walls at "
+            "0.5 dx and (box_cells + 0.5) dx, the middle (box_cells + 1) dx / 2)", LENGTH),
     "v": ("particle velocity along y", VELOCITY),
     "zeta_tot": ("drag coefficient of the frozen shape (appendix A)", DRAG),
     "area": ("area of the lower triangle of the tetrahedron", AREA),

@@ -33,13 +33,18 @@ def test_capsule_at_rest_stays_at_rest():
     assert (mask == vd.HALO).sum() > 0
 
 
+def moving_box(sim, u):
+    """Set the fluid and the capsule's inside to the uniform velocity ``u`` (lattice units)."""
+    from swimhpc.lbm.stepper import set_equilibrium
+    set_equilibrium(sim.state, 1.0, u)
+    vd.set_equilibrium(sim.state.f, sim.particle.phi, sim.particle.contrast, u)
+
+
 def uniform_translation(U=0.01, steps=200, **over):
     """A periodic box moving uniformly with U (inside: the capsule's momentum rho_c U); the
     mean displacement of the nodes / (U steps), and their spread about the mean / R."""
     sim = simulation(scene(effects__walls=False, numerics__periods=2, **over))
-    from swimhpc.lbm.stepper import set_equilibrium
-    set_equilibrium(sim.state, 1.0, (0.0, U, 0.0))
-    vd.set_equilibrium(sim.state.f, sim.particle.phi, sim.particle.contrast, (0.0, U, 0.0))
+    moving_box(sim, (0.0, U, 0.0))
     x0 = sim.particle.x.copy()
     sim.advance(steps)
     disp = sim.particle.x - x0
@@ -83,6 +88,25 @@ def test_gravity_force_reaches_the_fluid_exactly():
     assert isinstance(drive, BalancedDrive)
     assert drive.extra * np.prod(sim.state.shape) == pytest.approx(weight, rel=1e-12)
     assert np.abs(p1 - p0).max() < 1e-9 * weight * n
+
+
+def test_centroid_series_follow_a_sideways_flow():
+    """The x_c, z_c series (the lateral centroid, e.g. migration towards a wall) move with a
+    uniform flow (U_x, 0, U_z) = (0.01, 0, -0.005) in a periodic box, and y_c stays put: the
+    slopes within 2 % of U (the interface, as in the test above), y_c within 1e-3 cells, and
+    the series start at the capsule's initial centre."""
+    ux, uz = 0.01, -0.005
+    sim = simulation(scene(effects__walls=False, numerics__periods=2))
+    moving_box(sim, (ux, 0.0, uz))
+    sim.run()
+    ser = sim.outcome().series
+    t = ser["time"]
+    assert np.polyfit(t, ser["x_c"], 1)[0] == pytest.approx(ux, rel=0.02)
+    assert np.polyfit(t, ser["z_c"], 1)[0] == pytest.approx(uz, rel=0.02)
+    assert np.abs(ser["y_c"] - ser["y_c"][0]).max() < 1e-3
+    from swimhpc.lbm.capsule import initial_centre
+    start = initial_centre(sim.state.shape)          # dx = 1: lattice coordinates
+    assert (ser["x_c"][0], ser["z_c"][0]) == pytest.approx((start[0], start[2]), abs=1e-9)
 
 
 def test_capsule_scene_is_refused_when_too_coarse_or_too_close():
