@@ -157,7 +157,7 @@ class CapsuleCoupling(Coupling):
         collision of the fluid's rates (BGK: all rates 1/tau) over the interior fields that
         :meth:`after_step` keeps up to date, and at step 0 give the inside nodes the
         equilibrium of the capsule's density moving with the liquid (rho_0 = 1, momentum
-        rho_capsule u)."""
+        rho_capsule u; with the "momentum" start the liquid's momentum rho_f u)."""
         self.stepper = stepper
         if self.g != 0.0 and self.phi is not None and not self.walls:
             stepper.drive = BalancedDrive(stepper.drive)
@@ -166,7 +166,8 @@ class CapsuleCoupling(Coupling):
             self._flagged()
             if stepper.state.step == 0:
                 u = (0.0, stepper.drive.initial_velocity(), 0.0)
-                vd.set_equilibrium(stepper.state.f, self.phi, self.contrast, u)
+                vd.set_equilibrium(stepper.state.f, self.phi, self.contrast, u,
+                                   carried=not stepper.drive.momentum_start)
         if stepper.state.step == 0:
             self.sample(0)
 

@@ -151,8 +151,12 @@ SECTIONS = {
               "uniform oscillation from the first step: fluid and particle at u0(1/2)), or "
               "'rest', fluid and particle at rest while the walls and the body force start at "
               "u0(0): the bulk then carries -u0(0) = -eps U until the walls take it out over "
-              "the box's viscous time (a start from rest; swimhpc/lbm/forcing.py)", "shaken",
-              choices=("shaken", "rest")),
+              "the box's viscous time (a start from rest), or 'momentum', the liquid as "
+              "'shaken' and the particle with the liquid's momentum density rho_f u0(1/2) "
+              "(velocity rho_f/rho_p u0(1/2)): the periodic state's momentum, so that the "
+              "particle's excess mass leaves no mean flow in the box "
+              "(swimhpc/lbm/forcing.py)", "shaken",
+              choices=("shaken", "rest", "momentum")),
     ) + sphere_spec.MODEL_FIELDS + cap.MODEL,
     "shear": cap.SHEAR,
 }

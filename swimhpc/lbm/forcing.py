@@ -28,6 +28,20 @@ take out over the box's viscous time (periodic in all directions it stays). It i
 start from rest gives, kept as a choice to measure that start's transient
 (docs/REPRODUCTION.md, "The drift from the start").
 
+``model.initial_flow = "momentum"`` starts the fluid as "shaken" and gives a particle the
+liquid's momentum density rho_f u0(1/2) instead of its velocity: a particle of density
+rho_p = r rho_f starts at u0(1/2) / r. Why: in the frame moving with u0 the body force and
+the frame's inertial force cancel on the liquid and leave -(rho_p - rho_f) V_p du0/dt on the
+particle, so the momentum of the whole box in that frame, Pi = int rho (u - u0) dV, obeys
+d/dt [Pi + (rho_p - rho_f) V_p u0(t)] = F_walls + F_gravity. On the time scale of a period
+the walls act only through the box's slow mean-flow modes, so Pi + (rho_p - rho_f) V_p u0 is
+what those modes see; in the periodic state its part from the shaking has zero mean. The
+"shaken" start has Pi = 0, i.e. (rho_p - rho_f) V_p u0(1/2) too much, and that momentum is
+a mean flow of the box that the walls take out over the box's viscous time (about 30 periods
+in the paper's box, the particle riding on it); the "momentum" start has Pi =
+-(rho_p - rho_f) V_p u0(1/2), the periodic state's value, and only the particle's own lag
+(its near field, a few of its viscous times a^2/nu) is left to relax.
+
 Then m*_n = rho_f u0(n + 1/2) for every n and the uniform oscillation is the exact discrete
 solution with walls and body force together: the fluid moves as the walls, to round-off
 (tests/validation/test_lbm_fluid.py). The velocity at integer times is
@@ -53,6 +67,7 @@ class Drive:
     body_force: bool
     rho: float = 1.0
     from_rest: bool = False
+    momentum_start: bool = False
 
     def u0(self, t: float) -> float:
         return _u0(t, self.amplitude, self.omega, self.eps)
@@ -71,11 +86,20 @@ class Drive:
         """The uniform velocity of the initial post-collision populations (step 0)."""
         return self.u0(0.5) if self.body_force and not self.from_rest else 0.0
 
+    def particle_velocity(self, density_ratio: float) -> float:
+        """The initial velocity (along y) of a particle of density ``density_ratio`` rho_f:
+        the liquid's, or with the "momentum" start the liquid's momentum density over the
+        particle's density."""
+        u = self.initial_velocity()
+        return u / density_ratio if self.momentum_start else u
+
 
 def drive(scene) -> Drive:
     return Drive(amplitude=units.amplitude(scene), omega=units.omega(scene),
                  eps=scene.shaking["asymmetry"], body_force=bool(scene.effects["body_force"]),
-                 from_rest=units.from_rest(scene))
+                 from_rest=units.from_rest(scene),
+                 momentum_start=bool(scene.effects["body_force"])
+                 and scene.model["initial_flow"] == "momentum")
 
 
 class BalancedDrive:

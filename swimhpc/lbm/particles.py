@@ -121,7 +121,8 @@ class SphereCoupling(Coupling):
         st = self.st
         st.position[...] = sphere_spec.centres(self.scene, self.lu.dx, self.state.shape)
         st.velocity[...] = 0.0
-        st.velocity[:, 1] = self.drive.initial_velocity()
+        st.velocity[:, 1] = [self.drive.particle_velocity(r)
+                             for r in self.bodies.mass / self.volume]
         st.orientation[...] = 0.0
         st.orientation[:, 0] = 1.0
         st.omega[...] = 0.0

@@ -198,16 +198,19 @@ def vd_update(rb, k, rho, gx, gy, gz, fx, fy, fz, om, coef):
 
 
 
-def set_equilibrium(f: np.ndarray, phi: np.ndarray, contrast: float, u) -> None:
+def set_equilibrium(f: np.ndarray, phi: np.ndarray, contrast: float, u,
+                    carried: bool = True) -> None:
     """Shifted populations h[q, x, y, z] where phi > 0 := the equilibrium with rho_0 = 1 and
-    momentum (1 + contrast phi) u (NumPy; set-up only)."""
+    the velocity u (momentum rho u, rho = 1 + contrast phi) or, with ``carried=False``, the
+    momentum u (velocity u / rho): the liquid's momentum density (NumPy; set-up only)."""
     u = np.asarray(u, dtype=float)
     cu = C.astype(float) @ u / CS2
-    poly = cu + 0.5 * cu * cu - 0.5 * (u @ u) / CS2
     where = phi > 0
     rho = 1.0 + contrast * phi[where]
+    scale = rho if carried else 1.0 / rho        # the second-order terms: rho v v = m m / rho
     for q in range(len(W)):
-        f[q][where] = W[q] * rho * poly[q]
+        first = rho * cu[q] if carried else cu[q]
+        f[q][where] = W[q] * (first + scale * (0.5 * cu[q] ** 2 - 0.5 * (u @ u) / CS2))
 
 
 @njit(parallel=True)

@@ -109,6 +109,40 @@ def test_centroid_series_follow_a_sideways_flow():
     assert (ser["x_c"][0], ser["z_c"][0]) == pytest.approx((start[0], start[2]), abs=1e-9)
 
 
+def _start(flow):
+    """A heavy capsule (rho_c = 2 rho_f) shaken with eps = 1 in a periodic box, no gravity:
+    its fitted drift over periods 3-6, the capsule's excess lattice mass, the box's and the
+    initial momentum (all three at step 0)."""
+    sim = simulation(scene(effects__walls=False, effects__body_force=True,
+                           shaking__amplitude=0.005, shaking__asymmetry=1.0,
+                           numerics__periods=6, numerics__transient_periods=3,
+                           model__initial_flow=flow))
+    excess = sim.particle.contrast * sim.particle.phi.sum()
+    momentum = _momentum(sim.state)[1].sum()
+    sim.run()
+    return sim.outcome().scalars["v_n"], excess, momentum, sim
+
+
+def test_momentum_start_leaves_no_mean_flow():
+    """Periodic box, no walls, no gravity: the momentum in the frame of u0 is conserved
+    exactly (forcing.py: Pi + (rho_c - rho_f) V u0(t) = const), and the relative motion is
+    Galilean invariant, so the two starts differ by a boost of the whole box by the momentum
+    the "shaken" start puts in too many, contrast * sum(phi) * u0(1/2) / mass. Checked: the
+    initial momenta to round-off; the drift difference to 3 % of that boost (measured 1.2 %;
+    4 % over periods 1-3: the lattice's Galilean invariance holds to O(Ma^2) and the start's
+    near field relaxes); the "momentum" start's own drift below 1 % of it (measured 0.02 %:
+    the capsule's nonlinear drift at Re ~ 0.1 is far smaller)."""
+    v_shaken, excess, p_shaken, sim = _start("shaken")
+    v_moment, _, p_moment, _ = _start("momentum")
+    u_half = sim.drive.u0(0.5)
+    cells = sim.state.f[0].size
+    assert p_shaken == pytest.approx((cells + excess) * u_half, rel=1e-12)
+    assert p_moment == pytest.approx(cells * u_half, rel=1e-12)
+    boost = excess * u_half / (cells + excess)
+    assert v_shaken - v_moment == pytest.approx(boost, rel=0.03)
+    assert abs(v_moment) < 0.01 * abs(boost)
+
+
 def test_capsule_scene_is_refused_when_too_coarse_or_too_close():
     with pytest.raises(InputError, match="particle.radius"):
         scene(particle__radius=2.0)

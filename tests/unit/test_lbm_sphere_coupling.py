@@ -86,6 +86,23 @@ def test_momentum_balance_with_the_drive(scenes_dir):
         prev = now
 
 
+def test_momentum_start_gives_the_sphere_the_liquids_momentum_density(scenes_dir):
+    """model.initial_flow = "momentum" (swimhpc/lbm/forcing.py): the sphere starts with the
+    momentum rho_f V u0(1/2) of the liquid it displaces, velocity u0(1/2) rho_f / rho_s; the
+    "shaken" start gives it the liquid's velocity; the fluid is the same. Exact."""
+    over = {"shaking.amplitude": 2.0, "shaking.asymmetry": 1.0}
+    shaken = _sim(scenes_dir, **over)
+    moment = _sim(scenes_dir, **over, **{"model.initial_flow": "momentum"})
+    u_half = shaken.drive.u0(0.5)
+    ratio = shaken.particle.bodies.mass[0] / shaken.particle.volume     # rho_s / rho_f = 15
+    assert ratio == pytest.approx(15.0)
+    assert shaken.particle.st.velocity[0, 1] == u_half != 0.0
+    assert moment.particle.st.velocity[0, 1] == pytest.approx(u_half / ratio, rel=1e-15)
+    assert _sphere_momentum(moment)[1] == pytest.approx(moment.particle.volume * u_half,
+                                                        rel=1e-14)
+    np.testing.assert_array_equal(shaken.state.f, moment.state.f)
+
+
 def test_continuation_is_bit_identical(scenes_dir):
     """Stop after 150 steps, restore into a new simulation, continue: every buffer (fluid and
     spheres) equals that of the uninterrupted run bit for bit (compared in the snapshot's
