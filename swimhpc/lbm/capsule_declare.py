@@ -99,17 +99,24 @@ NUMERICS = (
           "cells is refused: the four-point kernels of neighbouring nodes stop overlapping "
           "and fluid leaks through the membrane (the paper's 642 nodes on R = 13.2 cells: "
           "2.17)", 2.5, positive=True),
+    Field("min_mesh_spacing", float, "a mesh whose shortest edge is below this many "
+          "lattice cells is refused: the four-point kernel averages over several nodes, so "
+          "the mesh's shortest deformations are not damped by the fluid; measured "
+          "(docs/REPRODUCTION.md, 'The mesh on the lattice'): at U = 0.5 m/s the capsule's "
+          "deformation grows without end with 642 nodes on R = 4 cells (edges from 0.55), "
+          "stays constant with 162 nodes (from 1.10)", 0.75, positive=True),
     Field("min_capsule_radius_cells", float, "a capsule radius below this many lattice "
           "cells is refused (the four-point kernel spreads over 4 cells)", 3.0, positive=True),
 )
 
 
 @lru_cache(maxsize=None)
-def max_edge(subdivisions: int) -> float:
-    """The longest edge of the unit icosphere."""
+def edge_range(subdivisions: int) -> tuple[float, float]:
+    """The shortest and the longest edge of the unit icosphere."""
     mesh = icosphere.icosphere(subdivisions)
     e = icosphere.edges(mesh.triangles)
-    return float(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).max())
+    length = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
+    return float(length.min()), float(length.max())
 
 
 def membrane_buffers(scene, value):
@@ -181,12 +188,18 @@ def check(scene) -> None:
         raise SceneError("particle.radius", f"is {radius_cells:.3g} lattice cells, below "
                          "numerics.min_capsule_radius_cells = "
                          f"{num['min_capsule_radius_cells']:g}: refine numerics.dx")
-    spacing = max_edge(p["mesh_subdivisions"]) * radius_cells
+    shortest, spacing = (e * radius_cells for e in edge_range(p["mesh_subdivisions"]))
     if spacing > num["max_mesh_spacing"]:
         raise SceneError("particle.mesh_subdivisions", f"{p['mesh_subdivisions']} gives mesh "
                          f"edges up to {spacing:.3g} lattice cells, above "
                          f"numerics.max_mesh_spacing = {num['max_mesh_spacing']:g}: the fluid "
                          "would leak through the membrane (subdivide the mesh further)")
+    if shortest < num["min_mesh_spacing"]:
+        raise SceneError("particle.mesh_subdivisions", f"{p['mesh_subdivisions']} gives mesh "
+                         f"edges down to {shortest:.3g} lattice cells, below "
+                         f"numerics.min_mesh_spacing = {num['min_mesh_spacing']:g}: the "
+                         "fluid does not damp the mesh's shortest deformations (subdivide "
+                         "the mesh less, or refine numerics.dx)")
     if num["min_area_ratio"] >= 1.0 or num["max_area_ratio"] <= 1.0:
         raise SceneError("numerics.min_area_ratio", "the area-ratio limits must bracket 1 "
                          f"(got {num['min_area_ratio']:g} and {num['max_area_ratio']:g})")

@@ -95,6 +95,18 @@ def test_coarse_mesh_on_a_fine_lattice():
     assert_stable_or_named(sc)
 
 
+def test_fine_mesh_on_a_coarse_lattice_is_refused():
+    """642 nodes on R = 3.2 cells (edges from 0.44 cells): refused, naming the key and the
+    limit. Such a mesh ran stably for short runs, but with 642 nodes on R = 4 cells (edges
+    from 0.55) the capsule's deformation at U = 0.5 m/s grew by 55 % over 60 periods while
+    162 nodes (from 1.10) held it constant (docs/REPRODUCTION.md, "The mesh on the
+    lattice"): the guard is the refusal; lowering numerics.min_mesh_spacing accepts it."""
+    with pytest.raises(InputError, match="particle.mesh_subdivisions.*min_mesh_spacing"):
+        scene(particle__mesh_subdivisions=3)
+    assert scene(particle__mesh_subdivisions=3, numerics__min_mesh_spacing=0.4)
+    assert scene(particle__mesh_subdivisions=2)                 # edges from 0.88 cells
+
+
 def test_membrane_stiffness_beyond_the_explicit_limit():
     """The membrane is advanced explicitly with the fluid velocity: a stiffness far beyond
     the stable range (G_s = 50 in lattice units, a node's force exceeds what the fluid can

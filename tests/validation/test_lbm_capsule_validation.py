@@ -30,6 +30,11 @@ from _capsule_scenes import scene, simulation  # noqa: E402
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
+#: these runs measure the coupling with the 642-node mesh at R = 4 cells too (edges from
+#: 0.55 cells), below the default numerics.min_mesh_spacing (0.75): that limit guards long,
+#: strongly driven runs, where such a mesh lets the deformation grow (docs/REPRODUCTION.md,
+#: "The mesh on the lattice"); these are a few periods of weak driving or shear
+MESH_SPACING = 0.5
 
 
 def uniform_translation(field, smoothing, R=6.4, box=24, U=0.01, steps=200):
@@ -59,7 +64,8 @@ def oscillating_response(R=4.0, box=32, T=180.0, U=0.004, rho_c=2.0):
     """Complex V/U of the capsule's centroid velocity in u0 = U sin(wt), periodic box."""
     sc = scene(effects__walls=False, effects__body_force=True, numerics__box_cells=box,
                numerics__periods=8, numerics__transient_periods=4, particle__radius=R,
-               particle__mesh_subdivisions=3, shaking__amplitude=U, shaking__period=T,
+               particle__mesh_subdivisions=3, numerics__min_mesh_spacing=MESH_SPACING,
+               shaking__amplitude=U, shaking__period=T,
                particle__shear_modulus=0.05, particle__bending_modulus=0.0,
                particle__density=rho_c, effects__bending=False)
     sc = sc.replace({"output.samples_per_period": 40})
@@ -133,7 +139,8 @@ def _shear_case(R, box, Ca, strains):
     sc = swimhpc.load_scene(ROOT / "campaigns" / "scenes" / "capsule_shear.toml", {
         "particle.radius": R, "particle.shear_modulus": G, "shear.rate": rate,
         "shaking.period": T, "numerics.box_cells": box, "numerics.periods": periods,
-        "numerics.transient_periods": periods - 2, "output.samples_per_period": 10})
+        "numerics.transient_periods": periods - 2, "output.samples_per_period": 10,
+        "numerics.min_mesh_spacing": MESH_SPACING})
     sim = Simulation(sc, assemble(sc))
     sim.run()
     out = sim.outcome()
@@ -157,6 +164,7 @@ def settling(R, box, tau=1.0, g0=7e-5, periods=10):
     sc = scene(effects__walls=False, effects__gravity=True, gravity__g=g,
                numerics__tau=tau, fluid__viscosity=nu, numerics__box_cells=box,
                particle__radius=R, particle__mesh_subdivisions=3,
+               numerics__min_mesh_spacing=MESH_SPACING,
                particle__shear_modulus=0.05, numerics__periods=periods,
                numerics__transient_periods=periods // 2, shaking__period=T,
                numerics__check_every=50)
