@@ -19,8 +19,8 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [f"campaigns/paper/{n}.toml" for n in
            ("fig12_ci", "fig11_ci", "fig6_ci", "fig7_ci", "capsule_resolution_ci",
-            "capsule_resolution_r13", "capsule_time_ci", "capsule_density_field_ci",
-            "capsule_start_ci")]
+            "capsule_resolution_r13", "capsule_time_ci", "capsule_mesh_ci",
+            "capsule_density_field_ci", "capsule_start_ci")]
 #: the resolution study: the reduced radii, then the paper's R = 13.2 with the same protocol
 RESOLUTION = ("capsule_resolution_ci", "capsule_resolution_r13")
 
@@ -202,6 +202,10 @@ def windows(campaign: Path, res, width: int = WINDOW) -> None:
         stage = "sedimentation" if stages[i] == 0 else "shaking"
         print(f"\ntask {k} ({stage}), drift over windows of {width} periods (mm/s): "
               + ", ".join(f"{k * width}-{(k + 1) * width}: {x:.4g}" for k, x in enumerate(v)))
+        if stage == "shaking" and "deformation" in ser:
+            d, per = np.asarray(ser["deformation"]), t // (width * T)
+            print(f"task {k} (shaking), mean deformation over the same windows: "
+                  + ", ".join(f"{d[per == j].mean():.4g}" for j in range(n)))
 
 
 def stokes(campaign: Path) -> None:
