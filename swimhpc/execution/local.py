@@ -211,18 +211,25 @@ class ChildWorker:
         self.task_started = time.monotonic()  # of the task it runs (the first one held)
         self.killed_for, self.killed_task = "", None  # --task-timeout
         self.last_suspended = 0
+        self.broken = False  # a send found the child gone (see send)
 
     @property
     def busy(self) -> bool:
         return self.batches > 0
 
     def send(self, batch: list[dict[str, Any]], threads: int | None = None) -> None:
-        """Queue a batch; ``threads``: the kernel threads its tasks run (None: leave them)."""
+        """Queue a batch; ``threads``: the kernel threads its tasks run (None: leave them).
+        A child that died since the last look (a task's crash) has closed its end: the
+        batch is held all the same, ``broken`` is set, and the pool's death handling (the
+        process is not alive and holds tasks) gives the unstarted ones back."""
         if not self.held:
             self.task_started = time.monotonic()
         self.held.extend(batch)
         self.batches += 1
-        self.conn.send(batch if threads is None else (batch, threads))
+        try:
+            self.conn.send(batch if threads is None else (batch, threads))
+        except OSError:                    # BrokenPipeError, ConnectionResetError
+            self.broken = True
 
     def acknowledged(self, summary: dict[str, Any]) -> dict[str, Any]:
         """A task's report arrived (the next one starts now); returns its payload."""
@@ -421,7 +428,7 @@ def run_pool(sched: Scheduler, outdir: Path, workers: int, stop: StopFlag,
                     if not w.busy and not w.proc.is_alive():  # died between batches
                         w.proc.join()
                         w.start()
-                    while w.batches < PREFETCH and (not w.batches or sum(
+                    while not w.broken and w.batches < PREFETCH and (not w.batches or sum(
                             sched.cost(p) for p in w.held) < PREFETCH_S):
                         batch = sched.take(sched.guided(workers, cap=64))
                         if not batch:

@@ -102,3 +102,24 @@ def test_the_pool_gives_a_lone_task_every_core_and_shares_them_otherwise(tmp_pat
     assert _pool_threads(tmp_path / "one", 1, 2) == [cores]
     shared = _pool_threads(tmp_path / "four", 4, 2)
     assert len(shared) == 4 and min(shared) == max(1, cores // 2)
+
+
+def test_a_batch_sent_to_a_child_that_just_died_is_held_not_raised(tmp_path):
+    """The race of a crashing task (seen in a CI run of test_failures_stay_local): the pool
+    prefetches a batch to a child that died a moment before. The send must not raise
+    BrokenPipeError out of the pool: the batch is held, the worker marked broken, and
+    died() returns the held tasks for the death handling to give back."""
+    w = local.ChildWorker(tmp_path, FN)
+    try:
+        w.proc.kill()
+        w.proc.join(5)
+        first, second = {"id": "1" * 16, "row": 1}, {"id": "2" * 16, "row": 2}
+        w.send([first], 1)
+        w.send([second], 1)
+        assert w.broken and w.busy
+        culprit, rest, why, stored = w.died()
+        assert culprit == first and rest == [second] and "SIGKILL" in why and not stored
+        w.start()
+        assert not w.broken
+    finally:
+        w.close()
