@@ -9,7 +9,8 @@ calibrated range of the bounce-back radius), each at U = 0.19 m/s.
     .venv/bin/python docs/capsule_sign_check.py [--only capsule|sphere|ode]
 
 Prints v_n, the shaking part v_n - v_s and the mean Taylor deformation of each run in mm/s
-(about 4 minutes per capsule run and 2-3 per sphere run on one core). ``ode``: the same
+(about 15 minutes per capsule run and 10 per sphere run on one core, estimated from the
+10-period runs of the earlier protocol). ``ode``: the same
 sphere in the Maxey-Riley equation with the Schiller-Naumann drag (added mass, the
 pressure-gradient force, weight; no walls), without and with the Basset history force, and
 the amplitude of its slip: the reduced models the text says do not decide the sign (the slip
@@ -33,8 +34,12 @@ import swimhpc  # noqa: E402
 from swimhpc.compiled import njit  # noqa: E402  (the project's kernel cache)
 
 CAPSULE = ROOT / "campaigns" / "scenes" / "capsule.toml"
+#: fig12_ci's numerics: 162 nodes, the scene's momentum start, 40 periods, fit over 20-40
+#: (docs/REPRODUCTION.md, "The mesh on the lattice and the start"; the table there of
+#: 2026-12-23/25 is the earlier protocol: 642 nodes, the shaken start, 10 periods, fit 4-10)
 REDUCED = {"numerics.dx": 2.5e-6, "numerics.tau": 0.57197, "numerics.box_cells": 46,
-           "numerics.periods": 10, "numerics.transient_periods": 4,
+           "particle.mesh_subdivisions": 2,
+           "numerics.periods": 40, "numerics.transient_periods": 20,
            "shaking.amplitude": 0.19}          # SI: the scene file's units (docs/campaigns.md)
 STIFF = {"particle.shear_modulus": 1.578e-2, "particle.bending_modulus": 3.02e-13}
 
@@ -48,8 +53,9 @@ SPHERE = {
     "shaking": {"amplitude": 0.19, "asymmetry": -1.0, "period": 90e-6},
     "gravity": {"g": 9.81},
     "effects": {"gravity": True, "walls": True, "body_force": True},
-    "numerics": {"radius_cells": 5.0, "tau": 0.7, "box_cells": 58, "periods": 10,
-                 "transient_periods": 4},
+    "numerics": {"radius_cells": 5.0, "tau": 0.7, "box_cells": 58, "periods": 40,
+                 "transient_periods": 20},
+    "model": {"initial_flow": "momentum"},
 }
 
 
