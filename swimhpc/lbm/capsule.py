@@ -310,7 +310,8 @@ class CapsuleCoupling(Coupling):
                    "inclination_mean": float(rows[sel, 7].mean())}
         series = {"time": t.copy(), "x_c": rows[:, 1].copy(), "y_c": rows[:, 2].copy(),
                   "z_c": rows[:, 3].copy(), "deformation": rows[:, 6].copy(),
-                  "inclination": rows[:, 7].copy(), "volume_ratio": rows[:, 4].copy(), "area_ratio": rows[:, 5].copy()}
+                  "inclination": rows[:, 7].copy(), "volume_ratio": rows[:, 4].copy(),
+                  "area_ratio": rows[:, 5].copy()}
         wanted = set(scene.output["series"])
         if self.positions is not None:
             pos = self.positions[: len(rows)]

@@ -33,8 +33,8 @@ RECORD = ("time", "x_c", "y_c", "z_c", "volume", "area", "deformation", "inclina
           "area_ratio_min", "area_ratio_max")
 
 #: series a capsule run can return
-SERIES = ("x_c", "y_c", "z_c", "zeta_tot", "deformation", "inclination", "volume_ratio", "area_ratio",
-          "positions")
+SERIES = ("x_c", "y_c", "z_c", "zeta_tot", "deformation", "inclination", "volume_ratio",
+          "area_ratio", "positions")
 
 #: work units (1e-7 s) per step: per triangle of the neo-Hookean force, per hinge of the
 #: bending force, per triangle of the volume penalty, per node of the immersed boundary
